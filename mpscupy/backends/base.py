@@ -1,0 +1,105 @@
+"""Interface shared by the NumPy and CuPy backends."""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from typing import Any, Iterator
+
+
+class BackendUnavailable(RuntimeError):
+    """The requested backend cannot run on this machine."""
+
+
+class Backend:
+    """Everything that differs between array libraries, in one object.
+
+    Attributes
+    ----------
+    name : "numpy" or "cupy".
+    xp : the array module.
+    sparse : ``scipy.sparse`` or ``cupyx.scipy.sparse``.
+    splinalg : the matching ``sparse.linalg`` module.
+    csgraph : ``scipy.sparse.csgraph`` or ``None`` where the GPU library lacks it.
+    device_name : human-readable name of the device that computes.
+    """
+
+    name: str = "base"
+    xp: Any = None
+    sparse: Any = None
+    splinalg: Any = None
+    csgraph: Any = None
+    device_name: str = "unknown"
+    is_gpu: bool = False
+
+    # -- transfers -----------------------------------------------------------------
+    def asarray(self, a: Any, dtype: Any = None) -> Any:
+        """Array on this backend's device (no copy where it is already there)."""
+        return self.xp.asarray(a, dtype=dtype)
+
+    def to_host(self, a: Any) -> Any:
+        """NumPy copy of ``a`` (identity for host arrays)."""
+        raise NotImplementedError
+
+    def synchronize(self) -> None:
+        """Wait until queued device work is done (no-op on the CPU)."""
+
+    def scalars_to_host(self, *values: Any) -> list[float]:
+        """Fetch several device scalars with one transfer, as Python floats."""
+        xp = self.xp
+        if not values:
+            return []
+        packed = xp.stack([xp.asarray(v, dtype=xp.float64).reshape(()) for v in values])
+        return [float(v) for v in self.to_host(packed)]
+
+    # -- reductions over pairs -------------------------------------------------------
+    def segment_sum(self, index: Any, values: Any, n: int) -> Any:
+        """out[k] = sum of values[m] with index[m] == k; values may be (M,) or (M, c)."""
+        xp = self.xp
+        if values.ndim == 1:
+            return xp.bincount(index, weights=values, minlength=n)[:n]
+        cols = [xp.bincount(index, weights=values[:, c], minlength=n)[:n] for c in range(values.shape[1])]
+        return xp.stack(cols, axis=1)
+
+    def scatter_add(self, out: Any, index: Any, values: Any) -> None:
+        """out[index] += values with repeated indices accumulated (numpy.add.at semantics)."""
+        raise NotImplementedError
+
+    def segment_min(self, index: Any, values: Any, n: int, initial: Any) -> Any:
+        """out[k] = min(initial[k], min of values[m] with index[m] == k)."""
+        raise NotImplementedError
+
+    # -- sparse --------------------------------------------------------------------
+    def csr(self, data: Any, indices: Any, indptr: Any, shape: tuple[int, int]) -> Any:
+        """CSR matrix in this backend's sparse format."""
+        return self.sparse.csr_matrix((data, indices, indptr), shape=shape)
+
+    def coo_to_csr(self, data: Any, row: Any, col: Any, shape: tuple[int, int]) -> Any:
+        """CSR matrix from triplets; duplicate entries are summed."""
+        m = self.sparse.coo_matrix((data, (row, col)), shape=shape).tocsr()
+        m.sum_duplicates()
+        return m
+
+    # -- timing --------------------------------------------------------------------
+    @contextmanager
+    def timed(self, sink: dict[str, float], key: str) -> Iterator[None]:
+        """Accumulate the wall time of the block into ``sink[key]``.
+
+        The device is synchronised on both sides so that asynchronous GPU work is
+        charged to the stage that queued it; this costs one sync per stage, which
+        is why per-stage timing can be switched off for production runs.
+        """
+        self.synchronize()
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.synchronize()
+            sink[key] = sink.get(key, 0.0) + time.perf_counter() - t0
+
+    def memory_info(self) -> dict[str, float]:
+        """Bytes in use on the device (empty on the CPU)."""
+        return {}
+
+    def __repr__(self) -> str:
+        return f"<Backend {self.name} on {self.device_name}>"

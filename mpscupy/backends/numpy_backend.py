@@ -1,0 +1,70 @@
+"""NumPy/SciPy backend: the reference implementation, runs everywhere."""
+
+from __future__ import annotations
+
+import platform
+from typing import Any
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.csgraph
+import scipy.sparse.linalg
+from scipy.spatial import cKDTree
+
+from mpscupy.backends.base import Backend
+
+
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "cpu"
+
+
+class NumpyBackend(Backend):
+    """Host arrays through NumPy and SciPy."""
+
+    name = "numpy"
+    is_gpu = False
+
+    def __init__(self) -> None:
+        self.xp = np
+        self.sparse = scipy.sparse
+        self.splinalg = scipy.sparse.linalg
+        self.csgraph = scipy.sparse.csgraph
+        self.device_name = _cpu_name()
+
+    def to_host(self, a: Any) -> Any:
+        return np.asarray(a)
+
+    def scatter_add(self, out: Any, index: Any, values: Any) -> None:
+        np.add.at(out, index, values)
+
+    def segment_min(self, index: Any, values: Any, n: int, initial: Any) -> Any:
+        out = np.array(initial, dtype=np.result_type(values, initial), copy=True)
+        np.minimum.at(out, index, values)
+        return out
+
+    def native_pairs(self, x: Any, radius: float) -> tuple[Any, Any, Any]:
+        """Ordered pairs closer than ``radius`` through SciPy's k-d tree (compiled).
+
+        A measured fast path behind :func:`mpscupy.neighbors.find_pairs` (about 5x the
+        vectorised cell list on the CPU); tests check it equals the xp version. Pairs
+        come sorted by i.
+        """
+        upper = cKDTree(x).query_pairs(radius, output_type="ndarray")
+        # query_pairs is inclusive at the radius; the contract is r < radius.
+        i = np.concatenate([upper[:, 0], upper[:, 1]]).astype(np.int32)
+        j = np.concatenate([upper[:, 1], upper[:, 0]]).astype(np.int32)
+        order = np.argsort(i, kind="stable")
+        i, j = i[order], j[order]
+        d = x[j] - x[i]
+        r = np.sqrt(np.einsum("ij,ij->i", d, d))
+        keep = r < radius
+        if not keep.all():
+            i, j, r = i[keep], j[keep], r[keep]
+        return i, j, r

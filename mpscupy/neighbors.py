@@ -1,0 +1,206 @@
+"""Sort-based cell-list neighbour search, written once in ``xp``.
+
+Particles are binned into cubic cells of edge ``radius``; cells get a linear key
+(x fastest), particles are argsorted by key, and for every particle the 3^(d-1)
+rows of three x-adjacent cells are located with two ``searchsorted`` calls each
+(x-adjacent cells are contiguous in key order, so one row is one range). The
+candidate pairs those ranges contain are expanded and distance-filtered in
+chunks of at most ``max_candidates`` so that memory stays bounded however many
+particles share a cell: peak memory is O(N 3^(d-1) + max_candidates + pairs).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mpscupy.backends import Backend, get_backend
+
+#: candidate pairs expanded at once, per backend (about 60 bytes each while alive)
+DEFAULT_MAX_CANDIDATES = {"numpy": 1 << 18, "cupy": 1 << 26}
+
+
+@dataclass
+class Pairs:
+    """Every ordered pair (i, j), i != j, closer than ``radius``, sorted by i.
+
+    ``i``/``j`` are int32 particle indices, ``r`` the distances; ``indptr`` (N+1)
+    makes (indptr, j) the CSR pattern of the neighbour graph. ``n`` particles.
+    """
+
+    i: Any
+    j: Any
+    r: Any
+    indptr: Any
+    n: int
+    radius: float
+    backend: Backend
+
+    @property
+    def indices(self) -> Any:
+        """CSR column indices (the j of each pair, rows sorted by i)."""
+        return self.j
+
+    def __len__(self) -> int:
+        return int(self.i.shape[0])
+
+    def within(self, radius: float) -> "Pairs":
+        """The subset of pairs closer than ``radius`` (<= the search radius)."""
+        if radius >= self.radius:
+            return self
+        keep = self.r < radius
+        i, j, r = self.i[keep], self.j[keep], self.r[keep]
+        return Pairs(i, j, r, _indptr(self.backend, i, self.n), self.n, radius, self.backend)
+
+    def update(self, positions: Any) -> tuple[Any, Any]:
+        """Displacements x_j - x_i and distances of the same pairs at new positions."""
+        dx = positions[self.j] - positions[self.i]
+        return dx, self.backend.xp.sqrt((dx * dx).sum(axis=1))
+
+
+def _indptr(backend: Backend, i: Any, n: int) -> Any:
+    xp = backend.xp
+    counts = xp.bincount(i, minlength=n)[:n] if i.shape[0] else xp.zeros(n, dtype=xp.int64)
+    indptr = xp.zeros(n + 1, dtype=xp.int64)
+    xp.cumsum(counts, out=indptr[1:])
+    return indptr
+
+
+def _empty(backend: Backend, n: int, radius: float, dtype: Any) -> Pairs:
+    xp = backend.xp
+    e = xp.zeros(0, dtype=xp.int32)
+    return Pairs(e, e.copy(), xp.zeros(0, dtype=dtype), xp.zeros(n + 1, dtype=xp.int64), n, radius, backend)
+
+
+def find_pairs(
+    positions: Any,
+    radius: float,
+    backend: Backend | str | None = None,
+    *,
+    max_candidates: int | None = None,
+    method: str = "auto",
+) -> Pairs:
+    """Find every ordered pair of particles closer than ``radius``.
+
+    Parameters
+    ----------
+    positions : (N, d) array on the backend's device, d = 2 or 3.
+    radius : search radius (exclusive: pairs with r < radius).
+    backend : backend object or name; default numpy.
+    max_candidates : most candidate pairs held at once (memory bound).
+    method : ``"xp"`` forces the portable cell-list code; ``"auto"`` uses the
+        backend's compiled fast path where it has one (tested equal to ``"xp"``).
+    """
+    bk = get_backend(backend)
+    xp = bk.xp
+    x = bk.asarray(positions)
+    if x.ndim != 2 or x.shape[1] not in (2, 3):
+        raise ValueError(f"positions must be (N, 2) or (N, 3), got shape {tuple(x.shape)}")
+    if not radius > 0:
+        raise ValueError(f"radius must be positive, got {radius}")
+    n, dim = int(x.shape[0]), int(x.shape[1])
+    if n < 2:
+        return _empty(bk, n, radius, x.dtype)
+    if method not in ("auto", "xp"):
+        raise ValueError(f"unknown neighbour method {method!r}")
+    native = getattr(bk, "native_pairs", None) if method == "auto" else None
+    if native is not None:
+        if not bool(bk.xp.isfinite(x).all()):
+            raise ValueError("positions contain NaN or inf")
+        i, j, r = native(x, float(radius))
+        return Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk)
+    budget = int(max_candidates or DEFAULT_MAX_CANDIDATES.get(bk.name, 1 << 22))
+
+    lo = x.min(axis=0)
+    hi = x.max(axis=0)
+    lo_h, hi_h = bk.to_host(lo), bk.to_host(hi)
+    if not (np.all(np.isfinite(lo_h)) and np.all(np.isfinite(hi_h))):
+        raise ValueError("positions contain NaN or inf")
+    # one empty cell of padding on each side keeps every neighbour key in range
+    dims = (np.floor((hi_h - lo_h) / radius).astype(np.int64) + 3).tolist()
+    if float(np.prod(np.asarray(dims, dtype=np.float64))) >= 2.0**62:
+        raise ValueError("domain too large for the cell grid at this radius")
+    cell = (xp.floor((x - lo) / radius)).astype(xp.int64) + 1
+    strides = [1]
+    for k in range(1, dim):
+        strides.append(strides[-1] * dims[k - 1])
+    key = cell[:, 0].copy()
+    for k in range(1, dim):
+        key += cell[:, k] * strides[k]
+    order = xp.argsort(key, kind="stable") if bk.name == "numpy" else xp.argsort(key)
+    sorted_keys = key[order]
+
+    # One row of three x-adjacent cells per (dy, dz) offset: keys [k-1, k+1].
+    rows = list(itertools.product((-1, 0, 1), repeat=dim - 1))
+    n_rows = len(rows)
+    starts = xp.empty((n, n_rows), dtype=xp.int64)
+    ends = xp.empty((n, n_rows), dtype=xp.int64)
+    for c, off in enumerate(rows):
+        shift = sum(o * s for o, s in zip(off, strides[1:]))
+        starts[:, c] = xp.searchsorted(sorted_keys, key + (shift - 1), side="left")
+        ends[:, c] = xp.searchsorted(sorted_keys, key + (shift + 1), side="right")
+    counts = ends - starts
+    per_particle = counts.sum(axis=1)
+    cum = xp.cumsum(per_particle)
+    total = int(bk.to_host(cum[-1]))
+    if total == 0:
+        return _empty(bk, n, radius, x.dtype)
+    n_chunks = -(-total // budget)
+    if n_chunks > 1:
+        marks = xp.arange(1, n_chunks, dtype=xp.int64) * budget
+        cuts = bk.to_host(xp.searchsorted(cum, marks, side="left")).tolist()
+    else:
+        cuts = []
+    bounds = sorted(set([0, *[int(c) for c in cuts], n]))
+
+    r2max = radius * radius
+    cols = [xp.ascontiguousarray(x[:, k]) for k in range(dim)]  # gathers of 1-D columns are cheaper
+    order32 = order.astype(xp.int32)
+    out_i, out_j, out_r = [], [], []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if b <= a:
+            continue
+        seg_len = counts[a:b].ravel()
+        seg_start = starts[a:b].ravel()
+        seg_end = xp.cumsum(seg_len)
+        m = int(bk.to_host(seg_end[-1]))
+        if m == 0:
+            continue
+        seg_off = seg_end - seg_len
+        # owner[t] = last segment starting at or before t; empty segments share
+        # their successor's offset and precede it, so they are never chosen.
+        owner = (xp.cumsum(xp.bincount(seg_off, minlength=m + 1)[:m]) - 1).astype(xp.int32)
+        cand = order32[seg_start[owner] + (xp.arange(m, dtype=xp.int64) - seg_off[owner])]
+        pi = owner // n_rows + a
+        r2 = None
+        for c in cols:
+            dk = c[cand] - c[pi]
+            r2 = dk * dk if r2 is None else r2 + dk * dk
+        keep = (r2 < r2max) & (cand != pi)
+        out_i.append(pi[keep])
+        out_j.append(cand[keep])
+        out_r.append(xp.sqrt(r2[keep]))
+    if not out_i:
+        return _empty(bk, n, radius, x.dtype)
+    i = xp.concatenate(out_i) if len(out_i) > 1 else out_i[0]
+    j = xp.concatenate(out_j) if len(out_j) > 1 else out_j[0]
+    r = xp.concatenate(out_r) if len(out_r) > 1 else out_r[0]
+    return Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk)
+
+
+def brute_force_pairs(positions: np.ndarray, radius: float) -> set[tuple[int, int]]:
+    """Reference: every ordered pair closer than radius, by O(N^2) distances (host)."""
+    x = np.asarray(positions, dtype=np.float64)
+    n = len(x)
+    out: set[tuple[int, int]] = set()
+    for a in range(0, n, 512):
+        d = x[a : a + 512, None, :] - x[None, :, :]
+        r2 = (d * d).sum(axis=2)
+        ii, jj = np.nonzero(r2 < radius * radius)
+        for p, q in zip((ii + a).tolist(), jj.tolist()):
+            if p != q:
+                out.add((p, q))
+    return out

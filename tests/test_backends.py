@@ -1,0 +1,62 @@
+import numpy as np
+import pytest
+
+from mpscupy.backends import BackendUnavailable, cupy_available, get_backend
+
+
+def test_numpy_backend_has_everything():
+    bk = get_backend("numpy")
+    assert bk.xp is np
+    assert bk.sparse is not None and bk.splinalg is not None and bk.csgraph is not None
+    assert isinstance(bk.device_name, str) and bk.device_name
+    assert get_backend(bk) is bk
+
+
+def test_auto_picks_cupy_only_with_gpu():
+    bk = get_backend("auto")
+    assert bk.name == ("cupy" if cupy_available() else "numpy")
+
+
+def test_cupy_without_gpu_is_one_clear_error():
+    if cupy_available():
+        pytest.skip("a GPU is present")
+    with pytest.raises(BackendUnavailable) as err:
+        get_backend("cupy")
+    assert "cupy" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_unknown_backend():
+    with pytest.raises(BackendUnavailable, match="unknown backend"):
+        get_backend("torch")
+
+
+def test_segment_reductions(backend):
+    xp = backend.xp
+    idx = xp.asarray([0, 2, 2, 3, 0])
+    vals = xp.asarray([1.0, 2.0, -3.0, 4.0, 5.0])
+    s = backend.to_host(backend.segment_sum(idx, vals, 5))
+    np.testing.assert_allclose(s, [6.0, 0.0, -1.0, 4.0, 0.0])
+    v2 = xp.stack([vals, 2 * vals], axis=1)
+    s2 = backend.to_host(backend.segment_sum(idx, v2, 4))
+    np.testing.assert_allclose(s2[:, 1], [12.0, 0.0, -2.0, 8.0])
+    mn = backend.to_host(backend.segment_min(idx, vals, 5, xp.full(5, 10.0)))
+    np.testing.assert_allclose(mn, [1.0, 10.0, -3.0, 4.0, 10.0])
+    out = xp.zeros(4)
+    backend.scatter_add(out, idx, vals)
+    np.testing.assert_allclose(backend.to_host(out), [6.0, 0.0, -1.0, 4.0])
+    a, b = backend.scalars_to_host(xp.asarray(2.5), vals.sum())
+    assert (a, b) == (2.5, 9.0)
+
+
+def test_no_module_outside_backends_imports_cupy():
+    import pathlib
+    import re
+
+    root = pathlib.Path(__file__).resolve().parents[1] / "mpscupy"
+    pat = re.compile(r"^\s*(import|from)\s+cupy", re.M)
+    offenders = [
+        str(p.relative_to(root))
+        for p in root.rglob("*.py")
+        if "backends" not in p.parts and pat.search(p.read_text(encoding="utf-8"))
+    ]
+    assert offenders == []

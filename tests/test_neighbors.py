@@ -1,0 +1,102 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mpscupy.neighbors import brute_force_pairs, find_pairs
+
+
+def pair_set(backend, p):
+    return set(zip(backend.to_host(p.i).tolist(), backend.to_host(p.j).tolist()))
+
+
+def check(backend, x, radius, **kw):
+    xd = backend.asarray(x)
+    for method in ("xp", "auto"):
+        p = find_pairs(xd, radius, backend, method=method, **kw)
+        i, j, r = (backend.to_host(a) for a in (p.i, p.j, p.r))
+        ref = brute_force_pairs(x, radius)
+        assert pair_set(backend, p) == ref
+        assert len(i) == len(ref)  # no duplicates
+        assert np.all(np.diff(i) >= 0)  # sorted by i
+        indptr = backend.to_host(p.indptr)
+        assert indptr[0] == 0 and indptr[-1] == len(i)
+        np.testing.assert_array_equal(np.repeat(np.arange(len(x)), np.diff(indptr)), i)
+        if len(i):
+            np.testing.assert_allclose(r, np.linalg.norm(x[j] - x[i], axis=1), rtol=1e-12)
+            assert np.all(r < radius)
+    return p
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_random_points(backend, dim):
+    rng = np.random.default_rng(1 + dim)
+    x = rng.random((700, dim))
+    check(backend, x, 0.13)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_clustered_points(backend, dim):
+    rng = np.random.default_rng(7)
+    centres = rng.random((5, dim)) * 10
+    x = np.concatenate([c + 0.05 * rng.standard_normal((120, dim)) for c in centres])
+    # small chunks force the chunked path through dense cells
+    check(backend, x, 0.08, max_candidates=997)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_lattice_and_cell_boundaries(backend, dim):
+    # lattice spacing equal to the radius puts points exactly on cell faces and
+    # exactly at distance radius (excluded: r < radius is strict)
+    g = np.stack(np.meshgrid(*[np.arange(6.0)] * dim, indexing="ij"), -1).reshape(-1, dim)
+    p = check(backend, g, 1.0)
+    assert len(p) == 0
+    p = check(backend, g, 1.0 + 1e-9)
+    assert len(p) == 2 * dim * 5 * 6 ** (dim - 1)
+    check(backend, g * 0.5, 1.05)
+
+
+def test_empty_one_and_coincident(backend):
+    for n in (0, 1):
+        p = find_pairs(backend.asarray(np.zeros((n, 3))), 1.0, backend)
+        assert len(p) == 0 and backend.to_host(p.indptr).tolist() == [0] * (n + 1)
+    x = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [5.0, 5.0]])
+    p = check(backend, x, 0.5)
+    assert len(p) == 6
+    np.testing.assert_array_equal(backend.to_host(p.r), 0.0)
+
+
+def test_rejects_bad_input(backend):
+    with pytest.raises(ValueError, match="NaN"):
+        find_pairs(backend.asarray(np.array([[0.0, np.nan], [1.0, 1.0]])), 1.0, backend)
+    with pytest.raises(ValueError, match="shape"):
+        find_pairs(backend.asarray(np.zeros((4, 4))), 1.0, backend)
+    with pytest.raises(ValueError, match="radius"):
+        find_pairs(backend.asarray(np.zeros((4, 2))), 0.0, backend)
+
+
+def test_within_is_a_subset(backend):
+    rng = np.random.default_rng(3)
+    x = rng.random((400, 3))
+    p = find_pairs(backend.asarray(x), 0.2, backend)
+    q = p.within(0.12)
+    assert pair_set(backend, q) == brute_force_pairs(x, 0.12)
+    assert backend.to_host(q.indptr)[-1] == len(q)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n=st.integers(0, 60),
+    dim=st.sampled_from([2, 3]),
+    radius=st.floats(0.05, 2.0),
+    scale=st.floats(0.1, 10.0),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_hypothesis_matches_brute_force(n, dim, radius, scale, seed):
+    from mpscupy.backends import get_backend
+
+    bk = get_backend("numpy")
+    rng = np.random.default_rng(seed)
+    x = rng.random((n, dim)) * scale
+    x = np.round(x, 1)  # rounding creates coincident points and points on cell faces
+    check(bk, x, radius, max_candidates=64)
