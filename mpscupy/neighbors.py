@@ -47,7 +47,7 @@ class Pairs:
     def __len__(self) -> int:
         return int(self.i.shape[0])
 
-    def within(self, radius: float) -> "Pairs":
+    def within(self, radius: float) -> Pairs:
         """The subset of pairs closer than ``radius`` (<= the search radius)."""
         if radius >= self.radius:
             return self

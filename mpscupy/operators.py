@@ -7,7 +7,7 @@ from :func:`mpscupy.neighbors.find_pairs` (both directions, sorted by i).
 from __future__ import annotations
 
 import itertools
-from functools import lru_cache
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -28,7 +28,7 @@ def weight(r: Any, re: float, l0: float, xp: Any = np) -> Any:
     return xp.where(r < re, re / rs - 1.0, 0.0)
 
 
-@lru_cache(maxsize=None)
+@cache
 def lattice_constants(dim: int, re: float, l0: float = 1.0) -> tuple[float, float]:
     """Reference number density n0 (eq. 4) and Laplacian constant lambda (eq. 7).
 

@@ -2,7 +2,15 @@ import numpy as np
 import pytest
 
 from mpscupy.neighbors import find_pairs
-from mpscupy.operators import R_MIN, gradient, laplacian, laplacian_matrix, lattice_constants, number_density, weight
+from mpscupy.operators import (
+    R_MIN,
+    gradient,
+    laplacian,
+    laplacian_matrix,
+    lattice_constants,
+    number_density,
+    weight,
+)
 
 
 def test_lattice_constants_match_spec():

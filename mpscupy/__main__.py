@@ -1,0 +1,5 @@
+import sys
+
+from mpscupy.cli import main
+
+sys.exit(main())

@@ -1,0 +1,130 @@
+"""Command line: ``mpscupy run | scenes | resume | analyze``.
+
+Bad input gives one line ``mpscupy: error: ...`` on stderr and exit status 2,
+never a traceback; a failed run keeps what it wrote and exits 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from mpscupy.errors import InputError, MpsError
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, not usage + message
+        raise InputError(message)
+
+
+def _load_config(path: str | None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Parameters (top-level keys) and run options (the [run] table) of a TOML file."""
+    if not path:
+        return {}, {}
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise InputError(f"cannot read config {path}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"config {path} is not valid TOML: {exc}") from None
+    run = data.pop("run", {})
+    if not isinstance(run, dict):
+        raise InputError(f"config {path}: [run] must be a table")
+    return data, run
+
+
+def _cmd_scenes(args: argparse.Namespace) -> int:
+    from mpscupy.scenes import SCENES
+
+    for name, scene in SCENES.items():
+        print(f"{name}: {scene.doc}")
+        print(f"  physics: {', '.join(scene.physics)}")
+        for p in scene.parameters().values():
+            unit = f" [{p.unit}]" if p.unit else ""
+            default = "derived" if p.default is None else repr(p.default)
+            print(f"  {p.name:24s} = {default:12s}{unit}  {p.doc}")
+        print()
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from mpscupy.params import parse_assignments
+    from mpscupy.scenes import make_case
+    from mpscupy.simulation import Simulation
+
+    values, run = _load_config(args.config)
+    values.update(parse_assignments(args.set or []))
+    case = make_case(args.scene, values)
+    backend = args.backend or run.get("backend", "auto")
+    solver = args.solver or run.get("solver", "pcg-jacobi")
+    t_end = args.t_end if args.t_end is not None else run.get("t_end")
+    every = args.snapshot_every if args.snapshot_every is not None else run.get("snapshot_every")
+    out = args.out or run.get("out") or f"runs/{case.name}"
+    for label, v in (("--t-end", t_end), ("--snapshot-every", every)):
+        if v is not None and not float(v) > 0:
+            raise InputError(f"{label} must be positive, got {v}")
+    from mpscupy.io import RunWriter
+
+    sim = Simulation(case, backend=backend, solver=solver)
+    writer = RunWriter(out, mode="overwrite" if args.overwrite else "new")
+    print(
+        f"mpscupy: {case.name} on {sim.backend.name} ({sim.backend.device_name}), solver {solver}, "
+        f"{sim.state.n} particles -> {out}",
+        file=sys.stderr,
+    )
+    sim.run(t_end=t_end, snapshot_every=every, out=writer, progress=None if args.progress else False)
+    print(
+        f"mpscupy: done, t = {sim.time:.6g} s in {sim.step_count} steps; files in {Path(out)}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="mpscupy", description="MPS liquid jets, sheets and droplets on GPU and CPU")
+    sub = ap.add_subparsers(dest="command", parser_class=_Parser)
+    r = sub.add_parser("run", help="run a scene")
+    r.add_argument("scene")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="set a parameter (repeatable)")
+    r.add_argument("--config", metavar="FILE.toml", help="parameters (top level) and [run] options")
+    r.add_argument("--backend", choices=["numpy", "cupy", "auto"], default=None)
+    r.add_argument("--solver", default=None, help="pressure solver: cg, pcg-jacobi, amg, direct")
+    r.add_argument("--t-end", type=float, default=None, help="physical end time [s]")
+    r.add_argument("--snapshot-every", type=float, default=None, help="snapshot interval [s]")
+    r.add_argument("--out", default=None, help="output folder (default runs/SCENE)")
+    r.add_argument("--overwrite", action="store_true", help="replace a run already in the output folder")
+    r.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    r.set_defaults(func=_cmd_run)
+    s = sub.add_parser("scenes", help="list scenes with their parameters and defaults")
+    s.set_defaults(func=_cmd_scenes)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    try:
+        args = ap.parse_args(argv)
+        if not getattr(args, "func", None):
+            ap.print_help()
+            return 2
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"mpscupy: error: {exc}", file=sys.stderr)
+        return 2
+    except MpsError as exc:
+        print(f"mpscupy: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("mpscupy: interrupted; files written so far are kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,194 @@
+"""Declared, typed, validated parameters: every constant of the method is one.
+
+A scene declares the parameters it takes (its own plus the common physical and
+numerical ones it needs); values come from defaults, a TOML file and
+``--set KEY=VALUE``, are parsed to the declared type and checked, and anything
+unknown or out of range is an :class:`~mpscupy.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from mpscupy.errors import InputError
+
+
+@dataclass(frozen=True)
+class Param:
+    """One named parameter: default, type, unit, meaning, and an optional check."""
+
+    name: str
+    default: Any
+    type: type
+    doc: str
+    unit: str = ""
+    choices: tuple[Any, ...] | None = None
+    check: Callable[[Any], str | None] | None = field(default=None, compare=False)
+    optional: bool = False  # None is allowed (meaning: derived from the others)
+
+    def parse(self, value: Any) -> Any:
+        """Convert ``value`` (a string from the command line or a TOML value) to the type."""
+        if value is None or (isinstance(value, str) and value.lower() in ("none", "auto", "")):
+            if self.optional:
+                return None
+            raise InputError(f"parameter {self.name!r} needs a value")
+        try:
+            if self.type is bool:
+                if isinstance(value, str):
+                    low = value.lower()
+                    if low in ("1", "true", "yes", "on"):
+                        out: Any = True
+                    elif low in ("0", "false", "no", "off"):
+                        out = False
+                    else:
+                        raise ValueError(value)
+                elif isinstance(value, (bool, int)):
+                    out = bool(value)
+                else:
+                    raise ValueError(value)
+            elif self.type is int:
+                if isinstance(value, float) and not value.is_integer():
+                    raise ValueError(value)
+                if isinstance(value, bool):
+                    raise ValueError(value)
+                out = int(float(value)) if isinstance(value, str) and "." in value else int(value)
+            elif self.type is float:
+                if isinstance(value, bool):
+                    raise ValueError(value)
+                out = float(value)
+                if not math.isfinite(out):
+                    raise ValueError(value)
+            else:
+                out = self.type(value)
+        except (TypeError, ValueError):
+            raise InputError(f"parameter {self.name!r} must be {self.type.__name__}, got {value!r}") from None
+        if self.choices is not None and out not in self.choices:
+            raise InputError(
+                f"parameter {self.name!r} must be one of {', '.join(map(str, self.choices))}; got {out!r}"
+            )
+        if self.check is not None:
+            msg = self.check(out)
+            if msg:
+                raise InputError(f"parameter {self.name!r} {msg}, got {out!r}")
+        return out
+
+
+def positive(v: Any) -> str | None:
+    return None if v > 0 else "must be positive"
+
+
+def non_negative(v: Any) -> str | None:
+    return None if v >= 0 else "must be >= 0"
+
+
+def fraction(v: Any) -> str | None:
+    return None if 0 < v <= 1 else "must lie in (0, 1]"
+
+
+# Physical properties (SI). Water at 20 C, as in the paper.
+PHYSICAL = {
+    "l0": Param("l0", 0.01, float, "initial particle spacing", "m", check=positive),
+    "rho": Param("rho", 998.2, float, "liquid density", "kg/m^3", check=positive),
+    "nu": Param("nu", 1.002e-6, float, "kinematic viscosity", "m^2/s", check=non_negative),
+    "sigma": Param("sigma", 0.073, float, "surface tension coefficient", "N/m", check=non_negative),
+    "g": Param("g", 9.81, float, "gravitational acceleration (acts along -y in 2D, -z in 3D)", "m/s^2"),
+    "dim": Param("dim", 2, int, "spatial dimension", choices=(2, 3)),
+}
+
+# Numerical method (SPEC section 3). Radii are in units of l0.
+NUMERICS = {
+    "re_n": Param("re_n", 2.1, float, "radius of number density and gradient, in l0", check=positive),
+    "re_lap": Param("re_lap", 3.1, float, "radius of the Laplacian (viscosity, PPE), in l0", check=positive),
+    "re_st": Param("re_st", 3.1, float, "radius of the surface-tension potential, in l0", check=positive),
+    "beta": Param("beta", 0.97, float, "free surface when n* < beta n0", check=fraction),
+    "alpha": Param(
+        "alpha", 0.45e-9, float, "artificial compressibility on the PPE diagonal", "1/Pa", check=non_negative
+    ),
+    "relax": Param("relax", 0.2, float, "relaxation of the PPE source term", check=fraction),
+    "pressure_gradient": Param(
+        "pressure_gradient",
+        "min",
+        str,
+        "pressure gradient: eq. 5 with p_hat = min_j p_j ('min', Koshizuka & Oka "
+        "1996), eq. 5 as written ('eq5'), or the momentum-conserving CMPS form "
+        "(p_i + p_j - p_hat_i - p_hat_j) ('cmps', Khayyer & Gotoh 2008)",
+        choices=("min", "eq5", "cmps"),
+    ),
+    "clamp_negative_pressure": Param(
+        "clamp_negative_pressure", True, bool, "set negative pressures to zero after the solve"
+    ),
+    "collision": Param("collision", True, bool, "collision model for too-close particles"),
+    "collision_distance": Param(
+        "collision_distance", 0.5, float, "collision distance, in l0", check=positive
+    ),
+    "restitution": Param(
+        "restitution", 0.2, float, "coefficient of restitution of the collision model", check=non_negative
+    ),
+    "cfl": Param("cfl", 0.2, float, "Courant number of the time-step limit", check=positive),
+    "capillary_safety": Param(
+        "capillary_safety",
+        0.5,
+        float,
+        "factor on the capillary limit sqrt(rho l0^3 / (2 pi sigma))",
+        check=positive,
+    ),
+    "viscous_safety": Param(
+        "viscous_safety", 0.125, float, "factor on the viscous limit l0^2/nu", check=positive
+    ),
+    "dt_max": Param(
+        "dt_max", None, float, "largest time step (default: the scene's)", "s", check=positive, optional=True
+    ),
+    "skin": Param(
+        "skin",
+        0.5,
+        float,
+        "Verlet skin of the neighbour list, in l0 (one search serves both stages)",
+        check=non_negative,
+    ),
+    "rtol": Param("rtol", 1e-8, float, "relative tolerance of the pressure solve", check=positive),
+    "maxiter": Param(
+        "maxiter", None, int, "iteration limit of the pressure solve", check=positive, optional=True
+    ),
+}
+
+
+def merge(*groups: Iterable[Param] | Mapping[str, Param]) -> dict[str, Param]:
+    """One ordered name -> Param table; later groups override earlier ones."""
+    out: dict[str, Param] = {}
+    for g in groups:
+        items = g.values() if isinstance(g, Mapping) else g
+        for p in items:
+            out[p.name] = p
+    return out
+
+
+def resolve(declared: Mapping[str, Param], values: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Defaults overlaid with ``values``, each parsed and checked; unknown keys are errors."""
+    values = dict(values or {})
+    unknown = sorted(set(values) - set(declared))
+    if unknown:
+        raise InputError(f"unknown parameter {unknown[0]!r}; this scene takes: {', '.join(sorted(declared))}")
+    out: dict[str, Any] = {}
+    for name, p in declared.items():
+        if name in values:
+            out[name] = p.parse(values[name])
+        else:
+            out[name] = p.default
+    return out
+
+
+def parse_assignments(items: Iterable[str]) -> dict[str, str]:
+    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}`` (the ``--set`` syntax)."""
+    out: dict[str, str] = {}
+    for item in items:
+        if "=" not in item:
+            raise InputError(f"--set takes KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        k = k.strip()
+        if not k:
+            raise InputError(f"--set takes KEY=VALUE, got {item!r}")
+        out[k] = v.strip()
+    return out

@@ -1,0 +1,94 @@
+"""What a scene is: its parameters, the physics it needs, and its initial particles."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mpscupy.params import NUMERICS, PHYSICAL, Param, merge, resolve
+
+
+@dataclass
+class Initial:
+    """Initial particles on the host: positions (N, d), velocities, kinds (0/1/2)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    kind: np.ndarray
+
+
+class Scene:
+    """A case family. Subclasses set ``name``, ``physics``, ``own_params`` and ``build``.
+
+    ``physics`` names the stages and structure the scene needs (gravity, viscosity,
+    surface_tension, walls, inflow, outflow); the step runs exactly those.
+    """
+
+    name = "scene"
+    doc = ""
+    physics: tuple[str, ...] = ()
+    #: physical parameters that apply (a subset of PHYSICAL)
+    uses: tuple[str, ...] = ("l0", "rho", "nu", "dim")
+    own_params: tuple[Param, ...] = ()
+    #: overrides of common defaults for this scene
+    defaults: dict[str, Any] = {}
+
+    def parameters(self) -> dict[str, Param]:
+        """Every parameter this scene takes, with this scene's defaults."""
+        common = [PHYSICAL[k] for k in self.uses]
+        table = merge(common, NUMERICS, self.own_params)
+        for k, v in self.defaults.items():
+            p = table[k]
+            table[k] = Param(p.name, v, p.type, p.doc, p.unit, p.choices, p.check, p.optional)
+        return table
+
+    def resolve(self, values: dict[str, Any] | None = None) -> dict[str, Any]:
+        p = resolve(self.parameters(), values)
+        return self.derive(p)
+
+    def derive(self, p: dict[str, Any]) -> dict[str, Any]:
+        """Fill derived parameters (e.g. a default dt_max) and check combinations."""
+        return p
+
+    def build(self, p: dict[str, Any]) -> Initial:
+        raise NotImplementedError
+
+    def t_end(self, p: dict[str, Any]) -> float:
+        """Default physical end time."""
+        return 1.0
+
+    def snapshot_every(self, p: dict[str, Any]) -> float:
+        return self.t_end(p) / 20.0
+
+    # hooks for inflow/outflow scenes; the simulation calls them every step
+    def before_step(self, sim: Any) -> None:
+        """Change the particle set before a step (inflow)."""
+
+    def after_step(self, sim: Any) -> None:
+        """Change the particle set after a step (outflow)."""
+
+    def monitor(self, sim: Any) -> dict[str, float]:
+        """Scene-specific scalars recorded in the diagnostics every step (host floats)."""
+        return {}
+
+    def probes(self, host: dict[str, np.ndarray], p: dict[str, Any]) -> dict[str, float]:
+        """Scene-specific measurements of one snapshot (e.g. the dam-break surge front)."""
+        return {}
+
+
+@dataclass
+class Case:
+    """A scene with resolved parameters: what a simulation runs."""
+
+    scene: Scene
+    params: dict[str, Any]
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.scene.name
+
+    def build(self) -> Initial:
+        return self.scene.build(self.params)

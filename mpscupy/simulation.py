@@ -1,0 +1,201 @@
+"""The time loop: a case, a backend, a PPE solver, snapshots and diagnostics.
+
+>>> from mpscupy import Simulation, make_case
+>>> sim = Simulation(make_case("dam-break", dim=2), backend="numpy", solver="pcg-jacobi")
+>>> sim.run(t_end=0.05, snapshot_every=0.01, out="runs/dam")      # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+import time as _time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mpscupy import __version__
+from mpscupy.backends import Backend, get_backend
+from mpscupy.errors import MpsError
+from mpscupy.progress import Progress
+from mpscupy.scenes import Case, make_case
+from mpscupy.state import ParticleState
+from mpscupy.step import MPSMethod, StepReport
+
+
+class Simulation:
+    """An MPS simulation of one case on one backend with one pressure solver."""
+
+    def __init__(
+        self,
+        case: Case | str,
+        backend: Backend | str | None = "numpy",
+        solver: str = "pcg-jacobi",
+        *,
+        solver_options: dict | None = None,
+        timing: bool = True,
+        state: ParticleState | None = None,
+        time: float = 0.0,
+        step: int = 0,
+    ) -> None:
+        self.case = make_case(case) if isinstance(case, str) else case
+        self.backend = get_backend(backend)
+        self.params = self.case.params
+        self.solver_name = solver
+        self.method = MPSMethod(
+            self.params, self.case.scene.physics, self.backend, solver, solver_options, timing
+        )
+        if state is None:
+            init = self.case.build()
+            state = ParticleState.from_host(self.backend, init.position, init.velocity, init.kind)
+        self.state = state
+        self.time = float(time)
+        self.step_count = int(step)
+        self.history: list[dict[str, Any]] = []
+        self.writer: Any = None
+        self.last_report: StepReport | None = None
+
+    # -- one step ------------------------------------------------------------------
+    def step(self) -> StepReport:
+        """Advance by one adaptive time step."""
+        t0 = _time.perf_counter()
+        self.case.scene.before_step(self)
+        vmax = self._max_speed()
+        dt, limit = self.method.time_step(vmax)
+        report = self.method.advance(self.state, dt, self.time, limit)
+        self.time += dt
+        self.step_count += 1
+        self.case.scene.after_step(self)
+        self.last_report = report
+        row = {
+            "step": self.step_count,
+            "time": self.time,
+            "dt": report.dt,
+            "dt_limit": report.dt_limit,
+            "n_particles": report.n_particles,
+            "n_surface": report.n_surface,
+            "solver_iterations": report.solver_iterations,
+            "solver_residual": report.solver_residual,
+            "kinetic_energy": report.kinetic_energy,
+            "max_speed": report.max_speed,
+            "wall_time": _time.perf_counter() - t0,
+        }
+        row.update({f"t_{k}": v for k, v in report.timings.items()})
+        row.update(self.case.scene.monitor(self))
+        self.history.append(row)
+        if self.writer is not None:
+            self.writer.add_diagnostics(row)
+        return report
+
+    def _max_speed(self) -> float:
+        st = self.state
+        if st.n_fluid == 0:
+            return 0.0
+        u = st.velocity[st.fluid]
+        return math.sqrt(float(self.backend.to_host((u * u).sum(axis=1).max())))
+
+    # -- the loop ------------------------------------------------------------------
+    def run(
+        self,
+        t_end: float | None = None,
+        snapshot_every: float | None = None,
+        out: str | Path | None = None,
+        *,
+        mode: str = "new",
+        progress: bool | None = None,
+        max_steps: int | None = None,
+        callback: Callable[[Simulation], None] | None = None,
+    ) -> Simulation:
+        """Run to ``t_end`` (default: the scene's), writing snapshots every ``snapshot_every``.
+
+        With ``out`` (a folder or a :class:`~mpscupy.io.RunWriter`) the files of
+        SPEC 6 are written there; ``mode`` is "new",
+        "overwrite" or "append" (resume). The run's status lands in run.json
+        whatever happens: "completed", "failed" (with the error) or "interrupted".
+        """
+        scene, p = self.case.scene, self.params
+        t_end = scene.t_end(p) if t_end is None else float(t_end)
+        every = scene.snapshot_every(p) if snapshot_every is None else float(snapshot_every)
+        if not every > 0:
+            raise MpsError(f"snapshot interval must be positive, got {every}")
+        if out is not None:
+            from mpscupy.io import RunWriter
+
+            self.writer = out if isinstance(out, RunWriter) else RunWriter(out, mode=mode)
+        wall0 = _time.perf_counter()
+        status, error = "running", None
+        self._write_info(status, 0.0, t_end)
+        next_snap = (math.floor(self.time / every + 1e-9) + 1) * every
+        if self.writer is not None and mode != "append":
+            self.snapshot()
+        bar = Progress(self.time, t_end, enabled=progress)
+        steps = 0
+        try:
+            while self.time < t_end * (1 - 1e-12) and (max_steps is None or steps < max_steps):
+                self.step()
+                steps += 1
+                bar.update(self.time, self.step_count, self.state.n)
+                if self.time >= next_snap * (1 - 1e-9):
+                    self.snapshot()
+                    next_snap = (math.floor(self.time / every + 1e-9) + 1) * every
+                if callback is not None:
+                    callback(self)
+            status = "completed"
+        except KeyboardInterrupt:
+            status = "interrupted"
+            raise
+        except Exception as exc:
+            status, error = "failed", f"{type(exc).__name__}: {exc}"
+            raise
+        finally:
+            bar.close()
+            if self.writer is not None:
+                if status == "completed" and self.history and self._last_snapshot_step != self.step_count:
+                    self.snapshot()
+                self.writer.flush_diagnostics()
+                self._write_info(status, _time.perf_counter() - wall0, t_end, error)
+        return self
+
+    _last_snapshot_step = -1
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        """Write the current particles (and scene probes) to particles.h5; return the host arrays."""
+        host = self.state.to_host()
+        if self.writer is not None:
+            self.writer.write_snapshot(step=self.step_count, time=self.time, **host)
+            self.writer.flush_diagnostics()
+        self._last_snapshot_step = self.step_count
+        return host
+
+    def info(self) -> dict[str, Any]:
+        """Everything run.json records about this run (SPEC 6)."""
+        return {
+            "scene": self.case.name,
+            "parameters": dict(self.params),
+            "physics": list(self.case.scene.physics),
+            "backend": self.backend.name,
+            "solver": self.solver_name,
+            "device": self.backend.device_name,
+            "version": __version__,
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "dim": int(self.params["dim"]),
+        }
+
+    def _write_info(self, status: str, wall: float, t_end: float, error: str | None = None) -> None:
+        if self.writer is None:
+            return
+        info = self.info()
+        info.update(
+            status=status,
+            wall_time=wall,
+            t_end=t_end,
+            time=self.time,
+            steps=self.step_count,
+            n_particles=self.state.n,
+        )
+        if error:
+            info["error"] = error
+        self.writer.write_run_info(info)

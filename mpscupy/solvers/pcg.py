@@ -1,0 +1,108 @@
+"""``pcg-jacobi``: preconditioned CG written once in ``backend.xp``, built for the GPU."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from mpscupy.errors import InputError, SolverNotConverged
+from mpscupy.solvers.base import Outcome, Solver, register
+
+_PRECONDITIONERS = ("jacobi", None)
+
+
+@register
+class JacobiPCG(Solver):
+    """Preconditioned conjugate gradient (Hestenes-Stiefel) with a Jacobi preconditioner.
+
+    The whole loop stays on the device. Testing convergence needs ||r|| on the host, and
+    on a GPU every such device-to-host transfer is a synchronisation that drains the
+    queue of launched kernels; with a few small kernels per iteration that stall costs
+    more than the iteration. So convergence is tested only every ``check_every``
+    iterations (and at ``maxiter``): at most ``check_every - 1`` iterations are wasted
+    beyond the first one that met the tolerance, and the iteration count is a multiple
+    of ``check_every`` unless ``maxiter`` stops the loop. The stopping test uses the
+    recursively updated residual; the true residual is computed once at the end.
+
+    Breakdown (p.Ap <= 0: the matrix is not positive definite) sets a flag on the
+    device that freezes x and r at the last good iterate; the next check reports it
+    as not converged, without a per-iteration sync.
+
+    Options: ``check_every`` (default 1 on the CPU, where a check is free, and 16 on
+    the GPU); ``preconditioner`` "jacobi" (default) or None for plain CG in the same loop.
+    """
+
+    name = "pcg-jacobi"
+
+    def __init__(self, check_every: int | None = None, preconditioner: str | None = "jacobi") -> None:
+        if check_every is not None and (int(check_every) != check_every or check_every < 1):
+            raise InputError(f"pcg-jacobi: check_every must be a positive integer, got {check_every!r}")
+        if preconditioner not in _PRECONDITIONERS:
+            raise InputError(f"pcg-jacobi: preconditioner must be 'jacobi' or None, got {preconditioner!r}")
+        self.check_every = None if check_every is None else int(check_every)
+        self.preconditioner = preconditioner
+
+    def _solve(
+        self, backend: Any, A: Any, b: Any, x0: Any, rtol: float, maxiter: int, bnorm: float
+    ) -> Outcome:
+        xp = backend.xp
+        every = self.check_every or (16 if backend.is_gpu else 1)
+        dtype = xp.result_type(A.dtype, b.dtype, xp.float32)
+        dinv = _inverse_diagonal(backend, A) if self.preconditioner == "jacobi" else None
+        threshold = (rtol * bnorm) ** 2
+
+        if x0 is None:
+            x = xp.zeros(b.shape[0], dtype=dtype)
+            r = b.astype(dtype, copy=True)
+        else:
+            x = x0.astype(dtype, copy=True)
+            r = b - A @ x
+            if backend.scalars_to_host(xp.dot(r, r))[0] <= threshold:
+                return Outcome(x, 0, True)
+        # Without a preconditioner z aliases r, so the in-place update of r updates z.
+        z = r if dinv is None else dinv * r
+        p = z.copy()
+        rz = xp.dot(r, z)
+        ok = xp.asarray(True)
+
+        it = 0
+        while it < maxiter:
+            Ap = A @ p
+            pAp = xp.dot(p, Ap)
+            ok = xp.logical_and(ok, pAp > 0)
+            # Once broken down alpha is 0, so x and r stay at the last good iterate.
+            alpha = xp.where(ok, rz / xp.where(ok, pAp, 1.0), 0.0)
+            x += alpha * p
+            r -= alpha * Ap
+            if dinv is not None:
+                xp.multiply(dinv, r, out=z)
+            rz_new = xp.dot(r, z)
+            # rz == 0 only when r == 0 (converged exactly); any finite beta then does.
+            beta = rz_new / xp.where(rz > 0, rz, 1.0)
+            rz = rz_new
+            p *= beta
+            p += z
+            it += 1
+            if it % every == 0 or it == maxiter:
+                rr = rz if dinv is None else xp.dot(r, r)
+                rr_host, ok_host = backend.scalars_to_host(rr, ok)
+                if rr_host <= threshold:
+                    return Outcome(x, it, True)
+                if not ok_host or not math.isfinite(rr_host):
+                    return Outcome(x, it, False)
+        return Outcome(x, it, False)
+
+
+def _inverse_diagonal(backend: Any, A: Any) -> Any:
+    """1 / diag(A); raises :class:`SolverNotConverged` unless every entry is positive."""
+    xp = backend.xp
+    d = A.diagonal()
+    bad = xp.logical_not(d > 0)  # also catches NaN
+    count, first = (int(v) for v in backend.scalars_to_host(xp.count_nonzero(bad), xp.argmax(bad)))
+    if count:
+        value = backend.scalars_to_host(d[first])[0]
+        raise SolverNotConverged(
+            f"pressure solve (pcg-jacobi): {count} diagonal entr{'y is' if count == 1 else 'ies are'} "
+            f"not positive (row {first}: {value:g}); the pressure matrix must be symmetric positive definite"
+        )
+    return 1.0 / d

@@ -1,0 +1,149 @@
+"""Particle state as plain arrays (structure of arrays) with a capacity and an active count.
+
+Layout of the active block ``[0, n)``: dummy wall particles ``[0, n_dummy)``,
+wall particles ``[n_dummy, n_boundary)``, fluid ``[n_boundary, n)``. Boundary
+particles never move, so "which particles are fluid" is a slice, not a mask,
+and a scene without walls has ``n_boundary == 0`` and pays nothing for them.
+Fluid particles can be appended (inflow) and removed (outflow) without
+reallocating every step: capacity grows geometrically when it runs out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mpscupy.backends import Backend
+
+FLUID, WALL, DUMMY = 0, 1, 2
+GROWTH = 1.5
+
+
+@dataclass
+class ParticleState:
+    """Positions, velocities, pressures, kinds and stable ids of the particles."""
+
+    backend: Backend
+    dim: int
+    position: Any
+    velocity: Any
+    pressure: Any
+    kind: Any
+    id: Any
+    n: int
+    n_dummy: int
+    n_boundary: int
+    next_id: int
+
+    @classmethod
+    def from_host(
+        cls,
+        backend: Backend,
+        position: np.ndarray,
+        velocity: np.ndarray | None = None,
+        kind: np.ndarray | None = None,
+        capacity: int | None = None,
+    ) -> ParticleState:
+        """Build the state from host arrays, reordering to dummy, wall, fluid.
+
+        Ids are assigned in that order (0..n-1) and stay with each particle.
+        """
+        pos = np.asarray(position, dtype=np.float64)
+        n, dim = pos.shape
+        vel = np.zeros_like(pos) if velocity is None else np.asarray(velocity, dtype=np.float64)
+        knd = np.zeros(n, dtype=np.int8) if kind is None else np.asarray(kind, dtype=np.int8)
+        order = np.argsort(-knd.astype(np.int64), kind="stable")  # dummy (2), wall (1), fluid (0)
+        pos, vel, knd = pos[order], vel[order], knd[order]
+        n_dummy = int((knd == DUMMY).sum())
+        n_boundary = n_dummy + int((knd == WALL).sum())
+        cap = max(int(capacity or n), n, 1)
+        xp = backend.xp
+
+        def alloc(host: np.ndarray, shape: tuple[int, ...]) -> Any:
+            out = xp.zeros(shape, dtype=host.dtype)
+            out[:n] = backend.asarray(host)
+            return out
+
+        return cls(
+            backend=backend,
+            dim=dim,
+            position=alloc(pos, (cap, dim)),
+            velocity=alloc(vel, (cap, dim)),
+            pressure=xp.zeros(cap, dtype=np.float64),
+            kind=alloc(knd, (cap,)),
+            id=alloc(np.arange(n, dtype=np.int64), (cap,)),
+            n=n,
+            n_dummy=n_dummy,
+            n_boundary=n_boundary,
+            next_id=n,
+        )
+
+    @property
+    def capacity(self) -> int:
+        return int(self.position.shape[0])
+
+    @property
+    def n_fluid(self) -> int:
+        return self.n - self.n_boundary
+
+    @property
+    def fluid(self) -> slice:
+        """Slice of the fluid particles in the active block."""
+        return slice(self.n_boundary, self.n)
+
+    def reserve(self, capacity: int) -> None:
+        """Make room for ``capacity`` particles (geometric growth; copies only on growth)."""
+        if capacity <= self.capacity:
+            return
+        new_cap = max(capacity, int(self.capacity * GROWTH) + 1)
+        xp = self.backend.xp
+        for name in ("position", "velocity", "pressure", "kind", "id"):
+            old = getattr(self, name)
+            new = xp.zeros((new_cap, *old.shape[1:]), dtype=old.dtype)
+            new[: self.n] = old[: self.n]
+            setattr(self, name, new)
+
+    def append_fluid(self, position: Any, velocity: Any) -> None:
+        """Add fluid particles at the end with fresh ids (inflow)."""
+        xp = self.backend.xp
+        m = int(position.shape[0])
+        if m == 0:
+            return
+        self.reserve(self.n + m)
+        s = slice(self.n, self.n + m)
+        self.position[s] = position
+        self.velocity[s] = velocity
+        self.pressure[s] = 0.0
+        self.kind[s] = FLUID
+        self.id[s] = xp.arange(self.next_id, self.next_id + m, dtype=xp.int64)
+        self.n += m
+        self.next_id += m
+
+    def remove_fluid(self, remove: Any) -> int:
+        """Delete the fluid particles where ``remove`` (a mask over the fluid slice) is true.
+
+        The fluid block is compacted in place, keeping order; returns how many were removed.
+        """
+        xp = self.backend.xp
+        keep = xp.nonzero(~remove)[0] + self.n_boundary
+        m_keep = int(keep.shape[0])
+        removed = self.n_fluid - m_keep
+        if removed == 0:
+            return 0
+        s = slice(self.n_boundary, self.n_boundary + m_keep)
+        for name in ("position", "velocity", "pressure", "kind", "id"):
+            arr = getattr(self, name)
+            arr[s] = arr[keep]
+        self.n = self.n_boundary + m_keep
+        return removed
+
+    def active(self, name: str) -> Any:
+        """View of the active part of one array."""
+        return getattr(self, name)[: self.n]
+
+    def to_host(self) -> dict[str, np.ndarray]:
+        """Host copies of the active arrays (the snapshot content)."""
+        bk = self.backend
+        return {k: bk.to_host(self.active(k)) for k in ("position", "velocity", "pressure", "kind", "id")}

@@ -1,0 +1,264 @@
+"""One SMAC time step of the MPS method (paper fig. 1, eq. 4-11), top to bottom.
+
+    1. neighbours at r^n (one search, with a Verlet skin, serves both stages)
+    2. explicit stages:  u* = u + dt (nu lap u + g + f_st),  r* = r + dt u*
+    3. collision model (optional) on u*, r*
+    4. number density n* at r*; free surface n* < beta n0
+    5. PPE (eq. 8) assembled and solved; p = max(p, 0) by default
+    6. u' = -(dt/rho) grad p (eq. 5 with p_hat = min_j p_j), u = u* + u', r = r* + u' dt
+
+Only the stages the scene asked for run; boundary particles (dummy, wall) sit at
+the front of the arrays and never move, so "fluid" is a slice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from mpscupy.backends import Backend
+from mpscupy.errors import SolverNotConverged
+from mpscupy.neighbors import Pairs, find_pairs
+from mpscupy.operators import lattice_constants, weight
+from mpscupy.physics import Stage, StageContext, build_stages
+from mpscupy.ppe import free_surface, ppe_system
+from mpscupy.solvers import check_converged, get_solver
+from mpscupy.state import ParticleState
+from mpscupy.timestep import capillary_limit, cfl_limit, choose_dt
+
+
+@dataclass
+class StepReport:
+    """What one step did; the scalars are host values (one transfer per step)."""
+
+    dt: float
+    dt_limit: str
+    n_particles: int
+    n_surface: int
+    solver_iterations: int
+    solver_residual: float
+    kinetic_energy: float
+    max_speed: float
+    timings: dict[str, float] = field(default_factory=dict)
+    neighbor_rebuilds: int = 1
+
+
+class MPSMethod:
+    """The constants, stages and pressure solver of one case; ``advance`` is the step."""
+
+    def __init__(
+        self,
+        params: dict,
+        physics: tuple[str, ...],
+        backend: Backend,
+        solver: str = "pcg-jacobi",
+        solver_options: dict | None = None,
+        timing: bool = True,
+    ) -> None:
+        p = self.params = params
+        self.backend = backend
+        self.dim = int(p["dim"])
+        self.l0 = l0 = float(p["l0"])
+        self.rho = float(p["rho"])
+        self.re_n = float(p["re_n"]) * l0
+        self.re_lap = float(p["re_lap"]) * l0
+        self.n0, _ = lattice_constants(self.dim, self.re_n, l0)
+        self.n0_lap, self.lam = lattice_constants(self.dim, self.re_lap, l0)
+        stages = build_stages(physics, p)
+        if p.get("collision", False):
+            stages += build_stages(("collision",), p)
+        self.explicit: list[Stage] = [s for s in stages if s.explicit]
+        self.corrections: list[Stage] = [s for s in stages if not s.explicit]
+        radii = [self.re_n, self.re_lap] + [getattr(s, "re", 0.0) for s in stages]
+        self.re_max = max(radii)
+        self.skin = float(p["skin"]) * l0
+        self.solver = get_solver(solver, **(solver_options or {}))
+        self.rtol = float(p["rtol"])
+        self.maxiter = p.get("maxiter")
+        self.timing = timing
+
+    # -- time step ---------------------------------------------------------------
+    def time_step(self, max_speed: float) -> tuple[float, str]:
+        """dt = min(CFL, capillary, viscous, dt_max) and the name of the active limit."""
+        p = self.params
+        limits = {"cfl": cfl_limit(float(p["cfl"]), self.l0, max_speed)}
+        if any(s.name == "surface_tension" for s in self.explicit):
+            limits["capillary"] = capillary_limit(
+                self.rho, self.l0, float(p["sigma"]), float(p["capillary_safety"])
+            )
+        for s in self.explicit:
+            lim = s.time_step_limit()
+            if lim is not None and s.name != "surface_tension":
+                limits[s.name] = lim
+        if p.get("dt_max") is not None:
+            limits["dt_max"] = float(p["dt_max"])
+        return choose_dt(limits)
+
+    # -- the step ------------------------------------------------------------------
+    def advance(self, st: ParticleState, dt: float, time: float, dt_limit: str = "") -> StepReport:
+        bk, xp = self.backend, self.backend.xp
+        timings: dict[str, float] = {}
+        timed = bk.timed if self.timing else _untimed
+        n, nd, nb, d, l0 = st.n, st.n_dummy, st.n_boundary, st.dim, self.l0
+        fl = st.fluid
+        x = st.position[:n]
+        u = st.velocity[:n]
+
+        # 1. neighbours at r^n; the skin lets the same pairs serve r* below
+        with timed(timings, "neighbors"):
+            pairs = find_pairs(x, self.re_max + self.skin, bk)
+            f0 = int(bk.to_host(pairs.indptr[nb]))  # fluid rows are the tail of the pair list
+            fi = pairs.i[f0:] - nb
+            fj = pairs.j[f0:]
+            fdx = x[fj] - x[fl][fi]
+
+        # 2. explicit stages on the fluid
+        with timed(timings, "explicit"):
+            ctx = StageContext(bk, x, u, fi, fj, fdx, pairs.r[f0:], st.n_fluid, fl, d, l0, dt, time)
+            u_star = u.copy()
+            if self.explicit:
+                acc = self.explicit[0].acceleration(ctx)
+                for stage in self.explicit[1:]:
+                    acc = acc + stage.acceleration(ctx)
+                u_star[fl] += dt * acc
+            x_star = x.copy()
+            x_star[fl] += dt * u_star[fl]
+
+        # 3. collision model
+        rebuilds = 1
+        with timed(timings, "collision"):
+            if self.corrections:
+                dx_s = x_star[fj] - x_star[fl][fi]
+                cctx = StageContext(
+                    bk, x_star, u_star, fi, fj, dx_s, _norm(xp, dx_s), st.n_fluid, fl, d, l0, dt, time
+                )
+                for stage in self.corrections:
+                    du = stage.correct(cctx, u_star)
+                    u_star[fl] += du
+                    x_star[fl] += dt * du
+
+        # 4. pairs at r*: rebuild if some particle moved more than half the skin
+        with timed(timings, "neighbors"):
+            moved = float(bk.to_host(xp.abs(x_star[fl] - x[fl]).max())) * math.sqrt(d) if st.n_fluid else 0.0
+            if 2.0 * moved > self.skin:
+                pairs = find_pairs(x_star, self.re_max, bk)
+                rebuilds = 2
+            dx_star, r_star = pairs.update(x_star)
+
+        # 5. number density and free surface of the pressure-carrying particles [nd, n)
+        with timed(timings, "density"):
+            p0 = int(bk.to_host(pairs.indptr[nd]))
+            pi = pairs.i[p0:] - nd
+            pj = pairs.j[p0:] - nd  # negative: dummy neighbour
+            pr = r_star[p0:]
+            m = n - nd
+            n_star = bk.segment_sum(pi, weight(pr, self.re_n, l0, xp), m)
+            surface = free_surface(n_star, self.n0, float(self.params["beta"]))
+
+        # 6. PPE (eq. 8)
+        with timed(timings, "assembly"):
+            system = ppe_system(
+                bk,
+                pi,
+                pj,
+                weight(pr, self.re_lap, l0, xp),
+                n_star,
+                surface,
+                n0_lap=self.n0_lap,
+                lam=self.lam,
+                n0=self.n0,
+                dim=d,
+                dt=dt,
+                rho=self.rho,
+                alpha=float(self.params["alpha"]),
+                relax=float(self.params["relax"]),
+            )
+        with timed(timings, "solve"):
+            pressure = xp.zeros(m, dtype=x.dtype)
+            iterations, residual = 0, 0.0
+            if system.n_unknown:
+                x0 = st.pressure[nd:n][system.unknown]
+                res = self.solver.solve(bk, system.A, system.b, x0=x0, rtol=self.rtol, maxiter=self.maxiter)
+                try:
+                    check_converged(res, self.rtol)
+                except SolverNotConverged as exc:
+                    raise SolverNotConverged(
+                        f"{exc} (t = {time:.6g} s, {system.n_unknown} unknowns)", res
+                    ) from None
+                pressure[system.unknown] = res.x
+                iterations, residual = res.iterations, res.residual
+                timings["solve_transfer"] = res.transfer_seconds
+            if self.params.get("clamp_negative_pressure", True):
+                pressure = xp.maximum(pressure, 0.0)
+
+        # 7. pressure gradient on the fluid (eq. 5) and the correction (eq. 9-11)
+        with timed(timings, "correction"):
+            pf0 = int(bk.to_host(pairs.indptr[nb]))
+            gi = pairs.i[pf0:] - nb
+            gj = pairs.j[pf0:]
+            g_ok = (gj >= nd) & (r_star[pf0:] < self.re_n)
+            gw = xp.where(g_ok, weight(r_star[pf0:], self.re_n, l0, xp), 0.0)
+            p_all = xp.zeros(n, dtype=x.dtype)
+            p_all[nd:] = pressure
+            p_fluid = p_all[fl]
+            scheme = self.params["pressure_gradient"]
+            if scheme == "eq5":
+                pair_p = p_all[gj] - p_fluid[gi]
+            else:
+                # p_hat_i = min(p_i, min_j p_j) keeps every pair repulsive (Koshizuka & Oka 1996)
+                p_nb = xp.where(g_ok, p_all[gj], xp.inf)
+                p_hat = bk.segment_min(gi, p_nb, st.n_fluid, p_fluid)
+                if scheme == "min":
+                    pair_p = p_all[gj] - p_hat[gi]
+                else:
+                    # CMPS (Khayyer & Gotoh 2008): antisymmetric in (i, j), so the pressure
+                    # forces between fluid particles conserve linear momentum exactly
+                    p_hat_all = xp.zeros(n, dtype=x.dtype)
+                    p_hat_all[fl] = p_hat
+                    p_hat_all[nd:nb] = p_all[nd:nb]  # walls: their own pressure
+                    pair_p = (p_all[gj] + p_fluid[gi]) - (p_hat[gi] + p_hat_all[gj])
+            coef = pair_p * gw / xp.maximum(r_star[pf0:] ** 2, 1e-300)
+            grad = (d / self.n0) * bk.segment_sum(gi, dx_star[pf0:] * coef[:, None], st.n_fluid)
+            du = -(dt / self.rho) * grad
+            st.velocity[fl] = u_star[fl] + du
+            st.position[fl] = x_star[fl] + dt * du
+            st.pressure[nd:n] = pressure
+            st.pressure[:nd] = 0.0
+
+        # one transfer for every scalar the diagnostics need
+        uf = st.velocity[fl]
+        sp2 = (uf * uf).sum(axis=1)
+        n_surf, ke, vmax2 = bk.scalars_to_host(
+            surface[nb - nd :].sum(), 0.5 * self.rho * l0**d * sp2.sum(), sp2.max() if st.n_fluid else 0.0
+        )
+        return StepReport(
+            dt=dt,
+            dt_limit=dt_limit,
+            n_particles=n,
+            n_surface=int(n_surf),
+            solver_iterations=int(iterations),
+            solver_residual=float(residual),
+            kinetic_energy=ke,
+            max_speed=math.sqrt(vmax2),
+            timings=timings,
+            neighbor_rebuilds=rebuilds,
+        )
+
+
+def _norm(xp: Any, dx: Any) -> Any:
+    return xp.sqrt((dx * dx).sum(axis=1))
+
+
+class _untimed:
+    def __init__(self, sink: dict, key: str) -> None:
+        pass
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: Any) -> None:
+        return None
+
+
+__all__ = ["MPSMethod", "Pairs", "StepReport"]

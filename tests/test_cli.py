@@ -1,0 +1,123 @@
+"""Command line: runs end to end, and bad input is one clear line with a non-zero exit."""
+
+import json
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+import xarray as xr
+
+from mpscupy.cli import main
+
+
+def run_cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "mpscupy", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["run", "no-such-scene"], "unknown scene 'no-such-scene'"),
+        (["run", "dam-break", "--set", "bogus=1"], "unknown parameter 'bogus'"),
+        (["run", "dam-break", "--set", "l0=-0.01"], "'l0' must be positive"),
+        (["run", "dam-break", "--set", "l0=0"], "'l0' must be positive"),
+        (["run", "dam-break", "--set", "dim=4"], "'dim' must be one of 2, 3"),
+        (["run", "dam-break", "--set", "l0=abc"], "'l0' must be float"),
+        (["run", "dam-break", "--set", "l0"], "KEY=VALUE"),
+        (["run", "dam-break", "--solver", "magic"], "unknown solver 'magic'"),
+        (["run", "dam-break", "--t-end", "-1"], "--t-end must be positive"),
+        (["run", "dam-break", "--config", "/nonexistent/x.toml"], "cannot read config"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_is_one_line(args, needle, tmp_path):
+    r = run_cli(*args, *(["--out", str(tmp_path / "o")] if args[0] == "run" else []))
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith("mpscupy: error:") and needle in lines[0], lines[0]
+    assert "Traceback" not in r.stderr
+
+
+def test_unwritable_output_folder(tmp_path):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    r = run_cli("run", "dam-break", "--set", "l0=0.0146", "--t-end", "0.001", "--out", str(blocker / "out"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_run_writes_the_files_of_spec_6(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(
+        [
+            "run",
+            "dam-break",
+            "--set",
+            "l0=0.0146",
+            "--set",
+            "dim=2",
+            "--t-end",
+            "0.02",
+            "--snapshot-every",
+            "0.01",
+            "--out",
+            str(out),
+            "--backend",
+            "numpy",
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    info = json.loads((out / "run.json").read_text())
+    assert info["scene"] == "dam-break" and info["status"] == "completed"
+    assert (
+        info["parameters"]["l0"] == 0.0146 and info["backend"] == "numpy" and info["solver"] == "pcg-jacobi"
+    )
+    for key in ("device", "version", "wall_time"):
+        assert key in info
+    with h5py.File(out / "particles.h5", "r") as f:
+        names = sorted(f["snapshots"])
+        assert len(names) >= 3  # t = 0, 0.01, 0.02
+        g = f["snapshots"][names[-1]]
+        assert g.attrs["time"] == pytest.approx(0.02, rel=0.05)
+        n = g["position"].shape[0]
+        assert g["position"].shape == (n, 2) and g["kind"].dtype == np.int8 and g["id"].dtype == np.int64
+        assert sorted(np.asarray(g["id"]).tolist()) == list(range(n))
+    ds = xr.open_dataset(out / "diagnostics.nc", engine="h5netcdf")
+    for var in (
+        "time",
+        "dt",
+        "dt_limit",
+        "n_particles",
+        "n_surface",
+        "solver_iterations",
+        "solver_residual",
+        "kinetic_energy",
+        "max_speed",
+        "wall_time",
+        "t_neighbors",
+        "t_solve",
+    ):
+        assert var in ds, var
+    assert float(ds["time"][-1]) == pytest.approx(0.02, rel=0.05)
+    assert (ds["solver_residual"] < 1e-7).all()
+    ds.close()
+    assert (out / "particles.xdmf").exists()
+    # a second run into the same folder is refused unless --overwrite
+    code = main(
+        ["run", "dam-break", "--set", "l0=0.0146", "--t-end", "0.01", "--out", str(out), "--no-progress"]
+    )
+    assert code == 2
+    assert "already" in capsys.readouterr().err
+
+
+def test_scenes_lists_parameters(capsys):
+    assert main(["scenes"]) == 0
+    text = capsys.readouterr().out
+    for needle in ("hydrostatic", "dam-break", "droplet", "l0", "re_lap", "beta"):
+        assert needle in text

@@ -1,0 +1,127 @@
+"""The SMAC step: PPE assembly, solver agreement, a fluid at rest stays at rest."""
+
+import numpy as np
+import pytest
+
+from mpscupy import Simulation, make_case
+from mpscupy.neighbors import find_pairs
+from mpscupy.operators import lattice_constants, weight
+from mpscupy.ppe import free_surface, ppe_system
+from mpscupy.solvers import get_solver
+
+
+def random_block(dim, n_side, seed):
+    rng = np.random.default_rng(seed)
+    g = np.stack(np.meshgrid(*[np.arange(n_side, dtype=float)] * dim, indexing="ij"), -1).reshape(-1, dim)
+    return g + rng.uniform(-0.15, 0.15, g.shape)
+
+
+def assemble(backend, x, dt=1e-3, alpha=0.45e-9, dim=None):
+    dim = x.shape[1] if dim is None else dim
+    l0 = 1.0
+    xd = backend.asarray(x)
+    pairs = find_pairs(xd, 3.1, backend)
+    n0, _ = lattice_constants(dim, 2.1)
+    n0l, lam = lattice_constants(dim, 3.1)
+    xp = backend.xp
+    nstar = backend.segment_sum(pairs.i, weight(pairs.r, 2.1, l0, xp), len(x))
+    surface = free_surface(nstar, n0, 0.97)
+    sys_ = ppe_system(
+        backend,
+        pairs.i,
+        pairs.j,
+        weight(pairs.r, 3.1, l0, xp),
+        nstar,
+        surface,
+        n0_lap=n0l,
+        lam=lam,
+        n0=n0,
+        dim=dim,
+        dt=dt,
+        rho=1000.0,
+        alpha=alpha,
+        relax=0.2,
+    )
+    return sys_, nstar, surface
+
+
+@pytest.mark.parametrize("dim,side,seed", [(2, 14, 0), (2, 11, 1), (3, 7, 2)])
+def test_ppe_matrix_is_symmetric_positive_definite(backend, dim, side, seed):
+    x = random_block(dim, side, seed)
+    sys_, nstar, surface = assemble(backend, x)
+    A = backend.to_host(sys_.A.toarray())
+    assert sys_.n_unknown == int((~backend.to_host(surface)).sum()) > 0
+    np.testing.assert_allclose(A, A.T, rtol=0, atol=1e-14 * np.abs(A).max())
+    evals = np.linalg.eigvalsh(A)
+    assert evals.min() > 0
+    # with no compressibility the matrix stays SPD thanks to the Dirichlet surface
+    A0 = backend.to_host(assemble(backend, x, alpha=0.0)[0].A.toarray())
+    assert np.linalg.eigvalsh(A0).min() > 0
+    # diagonal dominance: a row touching the surface is strictly dominant
+    assert np.all(np.diag(A) >= np.abs(A - np.diag(np.diag(A))).sum(axis=1) - 1e-12)
+
+
+def test_all_solvers_agree_with_direct(backend):
+    x = random_block(2, 24, 5)
+    sys_, _, _ = assemble(backend, x)
+    ref = backend.to_host(get_solver("direct").solve(backend, sys_.A, sys_.b, rtol=1e-12).x)
+    assert np.abs(ref).max() > 0
+    for name in ("cg", "pcg-jacobi", "amg"):
+        res = get_solver(name).solve(backend, sys_.A, sys_.b, rtol=1e-10)
+        assert res.converged and res.iterations > 0
+        err = np.linalg.norm(backend.to_host(res.x) - ref) / np.linalg.norm(ref)
+        assert err < 1e-7, (name, err)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_block_at_rest_without_gravity_stays_at_rest(backend, dim):
+    case = make_case(
+        "hydrostatic",
+        dim=dim,
+        g=0.0,
+        H=0.08 if dim == 2 else 0.05,
+        width=0.06 if dim == 2 else 0.05,
+        dt_max=1e-3,
+    )
+    sim = Simulation(case, backend=backend, solver="pcg-jacobi")
+    x0 = backend.to_host(sim.state.position[: sim.state.n]).copy()
+    for _ in range(10):
+        rep = sim.step()
+    x1 = backend.to_host(sim.state.position[: sim.state.n])
+    u = backend.to_host(sim.state.velocity[: sim.state.n])
+    assert np.abs(x1 - x0).max() < 1e-9
+    assert np.abs(u).max() < 1e-9
+    assert rep.max_speed < 1e-9
+    # boundary particles never move
+    nb = sim.state.n_boundary
+    np.testing.assert_array_equal(x1[:nb], x0[:nb])
+
+
+def test_hydrostatic_pressure_builds_up(backend):
+    # a short 2D run: pressure at the bottom approaches rho g H, surface stays at 0
+    case = make_case("hydrostatic", dim=2, l0=0.01, H=0.2, width=0.1)
+    sim = Simulation(case, backend=backend, solver="pcg-jacobi")
+    sim.run(t_end=0.15, progress=False)
+    st = sim.state
+    h = st.to_host()
+    f = h["kind"] == 0
+    y, p = h["position"][f, 1], h["pressure"][f]
+    rho, g, H = case.params["rho"], case.params["g"], case.params["H"]
+    bottom = y < 0.035
+    assert np.all(np.isfinite(p))
+    assert 0.6 < p[bottom].mean() / (rho * g * (H - y[bottom].mean())) < 1.4
+    assert p[y > H - 0.005].max() < 0.2 * rho * g * H
+    assert np.abs(h["position"][f, 0]).max() < 0.11  # nothing left the tank
+
+
+def test_numpy_and_backend_agree_on_first_step(backend):
+    from mpscupy.backends import get_backend
+
+    case = make_case("dam-break", dim=2, l0=0.146 / 10)
+    a = Simulation(case, backend=backend)
+    b = Simulation(case, backend=get_backend("numpy"))
+    ra, rb = a.step(), b.step()
+    pa = backend.to_host(a.state.pressure[: a.state.n])
+    pb = b.state.pressure[: b.state.n]
+    assert ra.n_surface == rb.n_surface
+    np.testing.assert_allclose(pa, pb, rtol=1e-6, atol=1e-6 * np.abs(pb).max())
