@@ -142,6 +142,12 @@ def find_pairs(
         shift = sum(o * s for o, s in zip(off, strides[1:]))
         starts[:, c] = xp.searchsorted(sorted_keys, key + (shift - 1), side="left")
         ends[:, c] = xp.searchsorted(sorted_keys, key + (shift + 1), side="right")
+    expand = getattr(bk, "expand_pairs", None) if method == "auto" else None
+    if expand is not None:
+        # compiled expansion (one thread per particle, count then fill); same pairs in
+        # the same order as the chunked xp code below, which the tests check
+        i, j, r = expand(x, order, starts, ends, float(radius))
+        return Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk)
     counts = ends - starts
     per_particle = counts.sum(axis=1)
     cum = xp.cumsum(per_particle)

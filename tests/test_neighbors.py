@@ -100,3 +100,19 @@ def test_hypothesis_matches_brute_force(n, dim, radius, scale, seed):
     x = rng.random((n, dim)) * scale
     x = np.round(x, 1)  # rounding creates coincident points and points on cell faces
     check(bk, x, radius, max_candidates=64)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_fast_path_equals_xp_version(backend, dim):
+    # the backend's compiled path (k-d tree on numpy, a CUDA kernel on cupy) must give
+    # the same pairs as the portable xp code; the CUDA kernel even in the same order
+    rng = np.random.default_rng(11)
+    g = np.stack(np.meshgrid(*[np.arange(12.0)] * dim, indexing="ij"), -1).reshape(-1, dim)
+    x = backend.asarray(g + rng.uniform(-0.2, 0.2, g.shape))
+    a = find_pairs(x, 2.1, backend, method="auto")
+    b = find_pairs(x, 2.1, backend, method="xp")
+    assert pair_set(backend, a) == pair_set(backend, b)
+    np.testing.assert_array_equal(backend.to_host(a.indptr), backend.to_host(b.indptr))
+    if backend.name == "cupy":
+        np.testing.assert_array_equal(backend.to_host(a.j), backend.to_host(b.j))
+        np.testing.assert_allclose(backend.to_host(a.r), backend.to_host(b.r), rtol=1e-15)
