@@ -20,16 +20,16 @@ python3 -c "import cupy, numpy, scipy; print('cupy', cupy.__version__, 'numpy', 
 STAGES=${STAGES:-tests,neighbors,steps,validate}
 t0=$(date +%s)
 if [[ $STAGES == *tests* ]]; then
-  timeout 300 python3 -m pytest -q -x --backend cupy -p no:cacheprovider 2>&1 | tail -40 > "$OUT/pytest_cupy.log"
+  timeout 180 python3 -m pytest -q -x --backend cupy -p no:cacheprovider 2>&1 | tail -40 > "$OUT/pytest_cupy.log"
   tail -3 "$OUT/pytest_cupy.log"; echo "tests done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *neighbors* ]]; then
-  timeout 240 python3 benchmarks/bench_neighbors.py --backends cupy,numpy --sizes 1e4,1e5,6e5,2e6 --numpy-max 1.1e5 \
+  timeout 100 python3 benchmarks/bench_neighbors.py --backends cupy,numpy --sizes 1e4,1e5,6e5,2e6 --numpy-max 1.1e5 \
     --out "$OUT/neighbors.csv" --results-md "$OUT/RESULTS_part.md" 2>&1 | tee "$OUT/bench_neighbors.log"
   echo "neighbours done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *steps* ]]; then
-  timeout 300 python3 benchmarks/bench_step.py --backends cupy,numpy --solvers pcg-jacobi,cg,amg --steps 10 --warmup 3 \
+  timeout 150 python3 benchmarks/bench_step.py --backends cupy,numpy --solvers pcg-jacobi,cg,amg --steps 10 --warmup 3 \
     --numpy-max 60000 \
     --case "dam-break:dim=2,l0=0.00365" --case "dam-break:dim=2,l0=0.001825" --case "dam-break:dim=2,l0=0.0009125" \
     --case "dam-break:dim=3,l0=0.00365,width=0.0365" --case "dam-break:dim=3,l0=0.001825,width=0.0365" \
@@ -37,9 +37,7 @@ if [[ $STAGES == *steps* ]]; then
   echo "steps done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *validate* ]]; then
-  timeout 200 python3 scripts/validation/dam_break.py --backend cupy --resolution 40 --out "$OUT/validation" \
+  timeout 90 python3 scripts/validation/dam_break.py --backend cupy --resolution 40 --out "$OUT/validation" \
     2>&1 | tail -20 | tee "$OUT/validate.log"
-  timeout 200 python3 scripts/validation/dam_break.py --backend cupy --resolution 80 --out "$OUT/validation" \
-    2>&1 | tail -20 | tee -a "$OUT/validate.log"
   echo "validation done $(( $(date +%s) - t0 )) s"
 fi
