@@ -20,7 +20,7 @@ python3 -c "import cupy, numpy, scipy; print('cupy', cupy.__version__, 'numpy', 
 STAGES=${STAGES:-tests,neighbors,steps,validate}
 t0=$(date +%s)
 if [[ $STAGES == *tests* ]]; then
-  timeout 180 python3 -m pytest -q -x --backend cupy -p no:cacheprovider 2>&1 | tail -40 > "$OUT/pytest_cupy.log"
+  timeout 180 python3 -m pytest -q --backend cupy --tb=line -p no:cacheprovider 2>&1 | tail -60 > "$OUT/pytest_cupy.log"
   tail -3 "$OUT/pytest_cupy.log"; echo "tests done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *neighbors* ]]; then
