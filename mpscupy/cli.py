@@ -87,6 +87,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_resume(args: argparse.Namespace) -> int:
+    from mpscupy.io import RunWriter, read_run_info
+    from mpscupy.simulation import Simulation
+
+    info = read_run_info(args.out)
+    sim = Simulation.resume(args.out, backend=args.backend, solver=args.solver)
+    t_end = args.t_end if args.t_end is not None else info.get("t_end")
+    if t_end is not None and t_end <= sim.time:
+        raise InputError(f"the run in {args.out} is already at t = {sim.time:.6g} s >= --t-end {t_end}")
+    every = args.snapshot_every if args.snapshot_every is not None else info.get("snapshot_every")
+    writer = RunWriter(args.out, mode="append")
+    print(f"mpscupy: resuming {sim.case.name} in {args.out} at t = {sim.time:.6g} s (step {sim.step_count}) "
+          f"on {sim.backend.name}", file=sys.stderr)
+    sim.run(t_end=t_end, snapshot_every=every, out=writer, progress=None if args.progress else False)
+    print(f"mpscupy: done, t = {sim.time:.6g} s in {sim.step_count} steps", file=sys.stderr)
+    return 0
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from mpscupy.render import render
+
+    for path in render(args.out, time=args.time):
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="mpscupy", description="MPS liquid jets, sheets and droplets on GPU and CPU")
     sub = ap.add_subparsers(dest="command", parser_class=_Parser)
@@ -102,6 +128,18 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true", help="replace a run already in the output folder")
     r.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
     r.set_defaults(func=_cmd_run)
+    rs = sub.add_parser("resume", help="continue a run from its last snapshot, appending to its files")
+    rs.add_argument("out", metavar="OUT")
+    rs.add_argument("--t-end", type=float, default=None, help="new physical end time [s]")
+    rs.add_argument("--snapshot-every", type=float, default=None)
+    rs.add_argument("--backend", choices=["numpy", "cupy", "auto"], default=None)
+    rs.add_argument("--solver", default=None)
+    rs.add_argument("--no-progress", dest="progress", action="store_false")
+    rs.set_defaults(func=_cmd_resume)
+    rd = sub.add_parser("render", help="PNG pictures of a run's snapshot (y-z and x-y views)")
+    rd.add_argument("out", metavar="OUT")
+    rd.add_argument("--time", type=float, default=None, help="snapshot nearest this time (default: last)")
+    rd.set_defaults(func=_cmd_render)
     s = sub.add_parser("scenes", help="list scenes with their parameters and defaults")
     s.set_defaults(func=_cmd_scenes)
     return ap

@@ -318,6 +318,7 @@ class RunWriter:
         kind: Any,
         id: Any,  # shadows the builtin, but it is the schema's dataset name
         extra: Mapping[str, Any] | None = None,
+        attrs: Mapping[str, Any] | None = None,
     ) -> str:
         """Add snapshot ``snapshots/{step:06d}`` to particles.h5, rewrite particles.xdmf; return the path.
 
@@ -326,6 +327,8 @@ class RunWriter:
         killed between (or during) snapshots leaves every finished one readable.
         A group that already exists for ``step`` (a resumed run) is replaced.
         Non-finite position/velocity/pressure raise MpsError and write nothing.
+        ``attrs`` are extra scalar attributes of the group (``state_*`` keys carry
+        what ``mpscupy resume`` needs beyond the particles, e.g. the inflow phase).
         """
         step = _as_int(step, "step")
         if step < 0:
@@ -375,6 +378,8 @@ class RunWriter:
             g.attrs["time"] = np.float64(time)
             g.attrs["step"] = np.int64(step)
             g.attrs["n_particles"] = np.int64(n)
+            for key, value in (attrs or {}).items():
+                g.attrs[key] = value
             for name, arr in data.items():
                 g.create_dataset(name, data=arr)
             self._ensure_vertices(f, n)
@@ -630,6 +635,7 @@ def read_snapshot(path: str | os.PathLike[str], which: int | str = -1) -> dict[s
         g = f[name]
         _path, time, step = next(e for e in groups if e[0] == name)
         out: dict[str, Any] = {"time": time, "step": step}
+        out["attrs"] = {k: (v.item() if hasattr(v, "item") else v) for k, v in g.attrs.items()}
         for key, ds in g.items():
             if isinstance(ds, h5py.Dataset):
                 out[key] = ds[()]

@@ -25,6 +25,11 @@ from mpscupy.state import ParticleState
 from mpscupy.step import MPSMethod, StepReport
 
 
+def _restorable(params: dict[str, Any]) -> dict[str, Any]:
+    """Parameters as run.json stored them, minus derived ones left as None."""
+    return {k: v for k, v in params.items() if v is not None}
+
+
 class Simulation:
     """An MPS simulation of one case on one backend with one pressure solver."""
 
@@ -54,6 +59,9 @@ class Simulation:
         self.time = float(time)
         self.step_count = int(step)
         self.history: list[dict[str, Any]] = []
+        #: what a scene keeps between steps beyond the particles (e.g. the inflow phase);
+        #: saved with every snapshot so that a resumed run continues exactly
+        self.scene_state: dict[str, Any] = {}
         self.writer: Any = None
         self.last_report: StepReport | None = None
 
@@ -67,14 +75,14 @@ class Simulation:
         report = self.method.advance(self.state, dt, self.time, limit)
         self.time += dt
         self.step_count += 1
-        self.case.scene.after_step(self)
         self.last_report = report
+        self.case.scene.after_step(self)
         row = {
             "step": self.step_count,
             "time": self.time,
             "dt": report.dt,
             "dt_limit": report.dt_limit,
-            "n_particles": report.n_particles,
+            "n_particles": self.state.n,
             "n_surface": report.n_surface,
             "solver_iterations": report.solver_iterations,
             "solver_residual": report.solver_residual,
@@ -120,6 +128,7 @@ class Simulation:
         every = scene.snapshot_every(p) if snapshot_every is None else float(snapshot_every)
         if not every > 0:
             raise MpsError(f"snapshot interval must be positive, got {every}")
+        self._every = every
         if out is not None:
             from mpscupy.io import RunWriter
 
@@ -159,15 +168,46 @@ class Simulation:
         return self
 
     _last_snapshot_step = -1
+    _every: float | None = None
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Write the current particles (and scene probes) to particles.h5; return the host arrays."""
         host = self.state.to_host()
         if self.writer is not None:
-            self.writer.write_snapshot(step=self.step_count, time=self.time, **host)
+            attrs = {"state_next_id": int(self.state.next_id)}
+            attrs.update({f"state_{k}": v for k, v in self.scene_state.items()})
+            self.writer.write_snapshot(step=self.step_count, time=self.time, attrs=attrs, **host)
             self.writer.flush_diagnostics()
         self._last_snapshot_step = self.step_count
         return host
+
+    @classmethod
+    def resume(
+        cls, out: str | Path, backend: Backend | str | None = None, solver: str | None = None, **kwargs: Any
+    ) -> Simulation:
+        """Rebuild a simulation from the last snapshot in ``out`` (run.json says what it was).
+
+        Particles (with their ids and pressures, the warm start of the next solve),
+        time, step and the scene's state come back exactly, so on a deterministic
+        backend the continued run equals an uninterrupted one.
+        """
+        from mpscupy.io import read_run_info, read_snapshot
+
+        info = read_run_info(out)
+        snap = read_snapshot(out, -1)
+        case = make_case(info["scene"], _restorable(info["parameters"]))
+        bk = get_backend(backend or info.get("backend", "numpy"))
+        state = ParticleState.from_host(
+            bk, snap["position"], snap["velocity"], snap["kind"], ids=snap["id"], pressure=snap["pressure"]
+        )
+        attrs = snap.get("attrs", {})
+        state.next_id = max(state.next_id, int(attrs.get("state_next_id", state.next_id)))
+        sim = cls(case, backend=bk, solver=solver or info.get("solver", "pcg-jacobi"), state=state,
+                  time=snap["time"], step=snap["step"], **kwargs)
+        sim.scene_state = {k[len("state_"):]: v for k, v in attrs.items() if k.startswith("state_")
+                           and k != "state_next_id"}
+        sim._last_snapshot_step = sim.step_count
+        return sim
 
     def info(self) -> dict[str, Any]:
         """Everything run.json records about this run (SPEC 6)."""
@@ -192,6 +232,7 @@ class Simulation:
             status=status,
             wall_time=wall,
             t_end=t_end,
+            snapshot_every=self._every,
             time=self.time,
             steps=self.step_count,
             n_particles=self.state.n,

@@ -45,10 +45,13 @@ class ParticleState:
         velocity: np.ndarray | None = None,
         kind: np.ndarray | None = None,
         capacity: int | None = None,
+        ids: np.ndarray | None = None,
+        pressure: np.ndarray | None = None,
     ) -> ParticleState:
         """Build the state from host arrays, reordering to dummy, wall, fluid.
 
-        Ids are assigned in that order (0..n-1) and stay with each particle.
+        Ids are assigned in that order (0..n-1) and stay with each particle, unless
+        ``ids`` are given (a resumed run keeps its ids).
         """
         pos = np.asarray(position, dtype=np.float64)
         n, dim = pos.shape
@@ -56,6 +59,8 @@ class ParticleState:
         knd = np.zeros(n, dtype=np.int8) if kind is None else np.asarray(kind, dtype=np.int8)
         order = np.argsort(-knd.astype(np.int64), kind="stable")  # dummy (2), wall (1), fluid (0)
         pos, vel, knd = pos[order], vel[order], knd[order]
+        ident = np.arange(n, dtype=np.int64) if ids is None else np.asarray(ids, dtype=np.int64)[order]
+        pres = np.zeros(n) if pressure is None else np.asarray(pressure, dtype=np.float64)[order]
         n_dummy = int((knd == DUMMY).sum())
         n_boundary = n_dummy + int((knd == WALL).sum())
         cap = max(int(capacity or n), n, 1)
@@ -71,13 +76,13 @@ class ParticleState:
             dim=dim,
             position=alloc(pos, (cap, dim)),
             velocity=alloc(vel, (cap, dim)),
-            pressure=xp.zeros(cap, dtype=np.float64),
+            pressure=alloc(pres, (cap,)),
             kind=alloc(knd, (cap,)),
-            id=alloc(np.arange(n, dtype=np.int64), (cap,)),
+            id=alloc(ident, (cap,)),
             n=n,
             n_dummy=n_dummy,
             n_boundary=n_boundary,
-            next_id=n,
+            next_id=int(ident.max()) + 1 if n else 0,
         )
 
     @property

@@ -129,9 +129,13 @@ class MPSMethod:
         rebuilds = 1
         with timed(timings, "collision"):
             if self.corrections:
-                dx_s = x_star[fj] - x_star[fl][fi]
+                # only pairs within reach at r^n (plus the skin) can be within reach at r*
+                reach = max(s.reach for s in self.corrections) + self.skin
+                near = xp.nonzero(pairs.r[f0:] < reach)[0]
+                ci, cj = fi[near], fj[near]
+                dx_s = x_star[cj] - x_star[fl][ci]
                 cctx = StageContext(
-                    bk, x_star, u_star, fi, fj, dx_s, _norm(xp, dx_s), st.n_fluid, fl, d, l0, dt, time
+                    bk, x_star, u_star, ci, cj, dx_s, _norm(xp, dx_s), st.n_fluid, fl, d, l0, dt, time
                 )
                 for stage in self.corrections:
                     du = stage.correct(cctx, u_star)
@@ -140,7 +144,8 @@ class MPSMethod:
 
         # 4. pairs at r*: rebuild if some particle moved more than half the skin
         with timed(timings, "neighbors"):
-            moved = float(bk.to_host(xp.abs(x_star[fl] - x[fl]).max())) * math.sqrt(d) if st.n_fluid else 0.0
+            disp = x_star[fl] - x[fl]
+            moved = math.sqrt(float(bk.to_host((disp * disp).sum(axis=1).max()))) if st.n_fluid else 0.0
             if 2.0 * moved > self.skin:
                 pairs = find_pairs(x_star, self.re_max, bk)
                 rebuilds = 2

@@ -39,6 +39,8 @@ class Stage:
     enabled = True
     #: the stage bounds the time step (e.g. capillary, viscous): limit(params) -> (dt, name)
     explicit = True
+    #: for corrections: the largest pair distance the stage looks at
+    reach = 0.0
 
     def __init__(self, params: dict) -> None:
         self.params = params

@@ -19,6 +19,7 @@ class Collision(Stage):
         self.enabled = bool(params.get("collision", True))
         self.dist = float(params["collision_distance"]) * float(params["l0"])
         self.e = float(params["restitution"])
+        self.reach = self.dist
 
     def correct(self, ctx: StageContext, u_star: Any) -> Any:
         """Velocity change of each fluid particle (n_fluid, d) given u* of all particles."""

@@ -9,6 +9,7 @@ from mpscupy.scenes.base import Case, Initial, Scene
 from mpscupy.scenes.dam_break import DamBreak
 from mpscupy.scenes.droplet import Droplet
 from mpscupy.scenes.hydrostatic import Hydrostatic
+from mpscupy.scenes.impinging_jets import ImpingingJets
 
 SCENES: dict[str, Scene] = {}
 
@@ -18,7 +19,7 @@ def register(scene: Scene) -> Scene:
     return scene
 
 
-for _s in (Hydrostatic(), DamBreak(), Droplet()):
+for _s in (Hydrostatic(), DamBreak(), Droplet(), ImpingingJets()):
     register(_s)
 
 

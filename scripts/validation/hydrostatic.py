@@ -37,34 +37,33 @@ def main() -> None:
     sim = Simulation(case, backend=args.backend, solver=args.solver, timing=False)
     bk = sim.backend
     st = sim.state
-    y0 = bk.to_host(st.position[st.fluid][:, -1]).copy()
-    layer = np.rint(y0 / l0).astype(int)  # 1 .. layers, fixed per particle id order
-    ids0 = bk.to_host(st.id[st.fluid]).copy()
-    acc_p = np.zeros(args.layers + 1)
-    acc_y = np.zeros(args.layers + 1)
+    # particles are binned by their current height into layers of thickness l0 (they
+    # move a little and mix, so an initial-layer label would blur the profile)
+    acc_p = np.zeros(args.layers + 2)
+    acc_y = np.zeros(args.layers + 2)
+    acc_n = np.zeros(args.layers + 2)
     cnt = 0
 
     def collect(s: Simulation) -> None:
         nonlocal cnt
         if s.time < args.t_end / 2:
             return
-        ids = bk.to_host(s.state.id[s.state.fluid])
-        if not np.array_equal(ids, ids0):
-            raise RuntimeError("fluid particles were reordered")
         p = bk.to_host(s.state.pressure[s.state.fluid])
         y = bk.to_host(s.state.position[s.state.fluid][:, -1])
-        acc_p[:] += np.bincount(layer, p, minlength=args.layers + 1)
-        acc_y[:] += np.bincount(layer, y, minlength=args.layers + 1)
+        k = np.clip(np.rint(y / l0).astype(int), 0, args.layers + 1)
+        acc_p[:] += np.bincount(k, p, minlength=args.layers + 2)
+        acc_y[:] += np.bincount(k, y, minlength=args.layers + 2)
+        acc_n[:] += np.bincount(k, minlength=args.layers + 2)
         cnt += 1
 
     sim.run(t_end=args.t_end, progress=False, callback=collect)
-    per_layer = np.bincount(layer, minlength=args.layers + 1)
-    ks = np.arange(1, args.layers + 1)
-    p_mean = acc_p[ks] / (per_layer[ks] * cnt)
-    y_mean = acc_y[ks] / (per_layer[ks] * cnt)
+    ks = np.nonzero(acc_n > 0)[0]
+    p_mean = acc_p[ks] / acc_n[ks]
+    y_mean = acc_y[ks] / acc_n[ks]
     rho, g = case.params["rho"], case.params["g"]
     exact = rho * g * (H - y_mean)
-    below = ks <= args.layers - 3
+    top = ks.max()
+    below = ks <= top - 3  # below the top three layers
     err = np.abs(p_mean[below] - exact[below]) / exact[below]
     fl = sim.state.to_host()
     f = fl["kind"] == 0
