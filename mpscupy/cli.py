@@ -98,8 +98,11 @@ def _cmd_resume(args: argparse.Namespace) -> int:
         raise InputError(f"the run in {args.out} is already at t = {sim.time:.6g} s >= --t-end {t_end}")
     every = args.snapshot_every if args.snapshot_every is not None else info.get("snapshot_every")
     writer = RunWriter(args.out, mode="append")
-    print(f"mpscupy: resuming {sim.case.name} in {args.out} at t = {sim.time:.6g} s (step {sim.step_count}) "
-          f"on {sim.backend.name}", file=sys.stderr)
+    print(
+        f"mpscupy: resuming {sim.case.name} in {args.out} at t = {sim.time:.6g} s (step {sim.step_count}) "
+        f"on {sim.backend.name}",
+        file=sys.stderr,
+    )
     sim.run(t_end=t_end, snapshot_every=every, out=writer, progress=None if args.progress else False)
     print(f"mpscupy: done, t = {sim.time:.6g} s in {sim.step_count} steps", file=sys.stderr)
     return 0

@@ -202,10 +202,18 @@ class Simulation:
         )
         attrs = snap.get("attrs", {})
         state.next_id = max(state.next_id, int(attrs.get("state_next_id", state.next_id)))
-        sim = cls(case, backend=bk, solver=solver or info.get("solver", "pcg-jacobi"), state=state,
-                  time=snap["time"], step=snap["step"], **kwargs)
-        sim.scene_state = {k[len("state_"):]: v for k, v in attrs.items() if k.startswith("state_")
-                           and k != "state_next_id"}
+        sim = cls(
+            case,
+            backend=bk,
+            solver=solver or info.get("solver", "pcg-jacobi"),
+            state=state,
+            time=snap["time"],
+            step=snap["step"],
+            **kwargs,
+        )
+        sim.scene_state = {
+            k[len("state_") :]: v for k, v in attrs.items() if k.startswith("state_") and k != "state_next_id"
+        }
         sim._last_snapshot_step = sim.step_count
         return sim
 

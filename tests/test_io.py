@@ -99,7 +99,17 @@ def test_list_and_read_snapshots(tmp_path):
         s = read_snapshot(tmp_path, which)
         assert s["step"] == 1000
         np.testing.assert_array_equal(s["velocity"], written[1]["velocity"])
-    assert set(first) == {"time", "step", "attrs", "position", "velocity", "pressure", "kind", "id", "number_density"}
+    assert set(first) == {
+        "time",
+        "step",
+        "attrs",
+        "position",
+        "velocity",
+        "pressure",
+        "kind",
+        "id",
+        "number_density",
+    }
     assert first["attrs"]["step"] == first["step"] and first["attrs"]["n_particles"] == len(first["id"])
 
 
@@ -513,8 +523,15 @@ def test_unwritable_folder_gives_input_error(tmp_path):
 def test_snapshot_attrs_round_trip(tmp_path):
     w = RunWriter(tmp_path)
     n = 4
-    w.write_snapshot(step=3, time=0.5, position=np.zeros((n, 3)), velocity=np.zeros((n, 3)),
-                     pressure=np.zeros(n), kind=np.zeros(n, np.int8), id=np.arange(n),
-                     attrs={"state_inflow_phase": 1.25e-5, "state_next_id": 17})
+    w.write_snapshot(
+        step=3,
+        time=0.5,
+        position=np.zeros((n, 3)),
+        velocity=np.zeros((n, 3)),
+        pressure=np.zeros(n),
+        kind=np.zeros(n, np.int8),
+        id=np.arange(n),
+        attrs={"state_inflow_phase": 1.25e-5, "state_next_id": 17},
+    )
     s = read_snapshot(tmp_path)
     assert s["attrs"]["state_inflow_phase"] == 1.25e-5 and s["attrs"]["state_next_id"] == 17

@@ -45,31 +45,66 @@ class ImpingingJets(Scene):
     uses = ("l0", "rho", "nu", "sigma", "g", "dim")
     defaults = {"dim": 3, "g": 0.0}
     own_params = (
-        Param("preset", "demo", str, "resolution preset: demo (d/l0 = 6, CPU minutes), paper (d/l0 = 20, GPU)",
-              choices=tuple(PRESETS)),
+        Param(
+            "preset",
+            "demo",
+            str,
+            "resolution preset: demo (d/l0 = 6, CPU minutes), paper (d/l0 = 20, GPU)",
+            choices=tuple(PRESETS),
+        ),
         Param("theta", 60.0, float, "full angle between the two jets", "deg", check=_check_theta),
         Param("velocity", 12.75, float, "jet speed V", "m/s", check=positive),
         Param("d", 1e-3, float, "nozzle diameter", "m", check=positive),
-        Param("jet_length", 3e-3, float,
-              "distance from each nozzle to O along its axis (3 d: long enough for a round jet to arrive "
-              "undisturbed, short enough that the Rayleigh-Plateau instability has no time to grow)", "m",
-              check=positive),
+        Param(
+            "jet_length",
+            3e-3,
+            float,
+            "distance from each nozzle to O along its axis (3 d: long enough for a round jet to arrive "
+            "undisturbed, short enough that the Rayleigh-Plateau instability has no time to grow)",
+            "m",
+            check=positive,
+        ),
         Param("jets", 2, int, "number of jets (1 for a free single jet, a test case)", choices=(1, 2)),
         Param("nozzle_layers", 3, int, "layers held at the jet velocity after injection", check=positive),
-        Param("box_downstream", 25e-3, float, "outflow box: largest y (beyond the 20 mm station)", "m",
-              check=positive),
-        Param("box_lateral", 30e-3, float, "outflow box: largest |z| (the sheet spreads about 100 deg)", "m",
-              check=positive),
-        Param("box_margin", 2e-3, float, "outflow box: room upstream of and beside the nozzles (backflow)", "m",
-              check=positive),
+        Param(
+            "box_downstream",
+            25e-3,
+            float,
+            "outflow box: largest y (beyond the 20 mm station)",
+            "m",
+            check=positive,
+        ),
+        Param(
+            "box_lateral",
+            30e-3,
+            float,
+            "outflow box: largest |z| (the sheet spreads about 100 deg)",
+            "m",
+            check=positive,
+        ),
+        Param(
+            "box_margin",
+            2e-3,
+            float,
+            "outflow box: room upstream of and beside the nozzles (backflow)",
+            "m",
+            check=positive,
+        ),
         *ST_PARAMS,
     )
 
     def parameters(self) -> dict[str, Param]:
         table = super().parameters()
         # l0 defaults to d / (d/l0 of the preset); None means "from the preset"
-        table["l0"] = Param("l0", None, float, "particle spacing (default: d / (d/l0 of the preset))", "m",
-                            check=positive, optional=True)
+        table["l0"] = Param(
+            "l0",
+            None,
+            float,
+            "particle spacing (default: d / (d/l0 of the preset))",
+            "m",
+            check=positive,
+            optional=True,
+        )
         return table
 
     def derive(self, p: dict[str, Any]) -> dict[str, Any]:
@@ -137,8 +172,16 @@ class ImpingingJets(Scene):
         jets = []
         for nozzle, e, a, b in self.axes(p):
             layer = nozzle + disk[:, :1] * a + disk[:, 1:] * b
-            jets.append(dict(layer=bk.asarray(layer), e=bk.asarray(e), nozzle=bk.asarray(nozzle),
-                             e_host=e, nozzle_host=nozzle, vel=bk.asarray(np.tile(p["velocity"] * e, (len(disk), 1)))))
+            jets.append(
+                dict(
+                    layer=bk.asarray(layer),
+                    e=bk.asarray(e),
+                    nozzle=bk.asarray(nozzle),
+                    e_host=e,
+                    nozzle_host=nozzle,
+                    vel=bk.asarray(np.tile(p["velocity"] * e, (len(disk), 1))),
+                )
+            )
         lo, hi = self.box(p)
         sim.scene_state.setdefault("inflow_phase", 0.0)
         sim.scene_state["injected"] = sim.scene_state.get("injected", 0)
