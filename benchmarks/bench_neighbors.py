@@ -89,11 +89,8 @@ def main() -> None:
                     try:
                         t = time_call(bk, call, reps)
                     except Exception as exc:  # record, do not stop the sweep
-                        print(
-                            f"{bk.name} n={len(host)} r={radius} {method}: failed: {type(exc).__name__}: {exc}"[
-                                :200
-                            ]
-                        )
+                        msg = f"{type(exc).__name__}: {exc}"[:200]
+                        print(f"{bk.name} n={len(host)} r={radius} {method}: failed: {msg}")
                         continue
                     pairs = len(holder.pop("p"))
                     row = dict(

@@ -36,7 +36,6 @@ def main() -> None:
     case = make_case("hydrostatic", dim=args.dim, l0=l0, H=H, width=width)
     sim = Simulation(case, backend=args.backend, solver=args.solver, timing=False)
     bk = sim.backend
-    st = sim.state
     # particles are binned by their current height into layers of thickness l0 (they
     # move a little and mix, so an initial-layer label would blur the profile)
     acc_p = np.zeros(args.layers + 2)
