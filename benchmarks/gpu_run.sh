@@ -29,7 +29,7 @@ if [[ $STAGES == *neighbors* ]]; then
   echo "neighbours done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *steps* ]]; then
-  timeout 150 python3 benchmarks/bench_step.py --backends cupy,numpy --solvers pcg-jacobi,cg,amg --steps 10 --warmup 3 \
+  timeout 120 python3 benchmarks/bench_step.py --backends cupy,numpy --solvers pcg-jacobi,cg,amg --steps 10 --warmup 3 \
     --numpy-max 60000 \
     --case "dam-break:dim=2,l0=0.00365" --case "dam-break:dim=2,l0=0.001825" --case "dam-break:dim=2,l0=0.0009125" \
     --case "dam-break:dim=3,l0=0.00365,width=0.0365" --case "dam-break:dim=3,l0=0.001825,width=0.0365" \
@@ -37,7 +37,7 @@ if [[ $STAGES == *steps* ]]; then
   echo "steps done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *validate* ]]; then
-  timeout 90 python3 scripts/validation/dam_break.py --backend cupy --resolution 40 --out "$OUT/validation" \
+  timeout 60 python3 scripts/validation/dam_break.py --backend cupy --resolution 40 --out "$OUT/validation" \
     2>&1 | tail -20 | tee "$OUT/validate.log"
   echo "validation done $(( $(date +%s) - t0 )) s"
 fi

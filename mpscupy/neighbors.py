@@ -162,7 +162,6 @@ def find_pairs(
         cuts = []
     bounds = sorted(set([0, *[int(c) for c in cuts], n]))
 
-    r2max = radius * radius
     cols = [xp.ascontiguousarray(x[:, k]) for k in range(dim)]  # gathers of 1-D columns are cheaper
     order32 = order.astype(xp.int32)
     out_i, out_j, out_r = [], [], []
@@ -185,10 +184,13 @@ def find_pairs(
         for c in cols:
             dk = c[cand] - c[pi]
             r2 = dk * dk if r2 is None else r2 + dk * dk
-        keep = (r2 < r2max) & (cand != pi)
+        # the contract is sqrt(d.d) < radius, decided on the rounded distance itself so
+        # that every backend path and the brute-force reference agree at exact ties
+        r = xp.sqrt(r2)
+        keep = (r < radius) & (cand != pi)
         out_i.append(pi[keep])
         out_j.append(cand[keep])
-        out_r.append(xp.sqrt(r2[keep]))
+        out_r.append(r[keep])
     if not out_i:
         return _empty(bk, n, radius, x.dtype)
     i = xp.concatenate(out_i) if len(out_i) > 1 else out_i[0]
@@ -204,8 +206,8 @@ def brute_force_pairs(positions: np.ndarray, radius: float) -> set[tuple[int, in
     out: set[tuple[int, int]] = set()
     for a in range(0, n, 512):
         d = x[a : a + 512, None, :] - x[None, :, :]
-        r2 = (d * d).sum(axis=2)
-        ii, jj = np.nonzero(r2 < radius * radius)
+        r = np.sqrt((d * d).sum(axis=2))
+        ii, jj = np.nonzero(r < radius)
         for p, q in zip((ii + a).tolist(), jj.tolist()):
             if p != q:
                 out.add((p, q))

@@ -112,10 +112,8 @@ NUMERICS = {
         "pressure_gradient",
         "min",
         str,
-        "pressure gradient: eq. 5 with p_hat = min_j p_j ('min', Koshizuka & Oka "
-        "1996), eq. 5 as written ('eq5'), or the momentum-conserving CMPS form "
-        "(p_i + p_j - p_hat_i - p_hat_j) ('cmps', Khayyer & Gotoh 2008)",
-        choices=("min", "eq5", "cmps"),
+        "p_hat of eq. 5: 'min' = min(p_i, min_j p_j) (Koshizuka & Oka 1996) or 'eq5' (p_i, as written)",
+        choices=("min", "eq5"),
     ),
     "clamp_negative_pressure": Param(
         "clamp_negative_pressure", True, bool, "set negative pressures to zero after the solve"

@@ -214,15 +214,7 @@ class MPSMethod:
                 # p_hat_i = min(p_i, min_j p_j) keeps every pair repulsive (Koshizuka & Oka 1996)
                 p_nb = xp.where(g_ok, p_all[gj], xp.inf)
                 p_hat = bk.segment_min(gi, p_nb, st.n_fluid, p_fluid)
-                if scheme == "min":
-                    pair_p = p_all[gj] - p_hat[gi]
-                else:
-                    # CMPS (Khayyer & Gotoh 2008): antisymmetric in (i, j), so the pressure
-                    # forces between fluid particles conserve linear momentum exactly
-                    p_hat_all = xp.zeros(n, dtype=x.dtype)
-                    p_hat_all[fl] = p_hat
-                    p_hat_all[nd:nb] = p_all[nd:nb]  # walls: their own pressure
-                    pair_p = (p_all[gj] + p_fluid[gi]) - (p_hat[gi] + p_hat_all[gj])
+                pair_p = p_all[gj] - p_hat[gi]
             coef = pair_p * gw / xp.maximum(r_star[pf0:] ** 2, 1e-300)
             grad = (d / self.n0) * bk.segment_sum(gi, dx_star[pf0:] * coef[:, None], st.n_fluid)
             du = -(dt / self.rho) * grad

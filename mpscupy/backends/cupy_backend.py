@@ -17,7 +17,7 @@ extern "C" __global__ void pair_pass(
     const double* __restrict__ xq,      // positions in particle order, (n, dim)
     const int* __restrict__ order,      // sorted slot -> particle index
     const long long* __restrict__ starts, const long long* __restrict__ ends,  // (n, nrows)
-    const int n, const int nrows, const int dim, const double r2max,
+    const int n, const int nrows, const int dim, const double rmax,
     const int fill, const long long* __restrict__ offsets,  // fill = 0: counting pass
     int* __restrict__ counts, int* __restrict__ out_j, double* __restrict__ out_r)
 {
@@ -34,8 +34,9 @@ extern "C" __global__ void pair_pass(
             double d2 = dx * dx + dy * dy;
             if (dim == 3) { const double dz = xs[k * dim + 2] - qz; d2 += dz * dz; }
             const int j = order[k];
-            if (d2 < r2max && j != p) {
-                if (fill) { out_j[w] = j; out_r[w] = sqrt(d2); ++w; }
+            const double r = sqrt(d2);
+            if (r < rmax && j != p) {
+                if (fill) { out_j[w] = j; out_r[w] = r; ++w; }
                 ++c;
             }
         }
@@ -130,10 +131,10 @@ class CupyBackend(Backend):
         kern = _pair_kernel()
         threads = 128
         blocks = (n + threads - 1) // threads
-        r2 = cp.float64(radius * radius)
+        rmax = cp.float64(radius)
         offsets = cp.zeros(n + 1, dtype=cp.int64)
         dummy_j, dummy_r = cp.zeros(1, dtype=cp.int32), cp.zeros(1, dtype=cp.float64)
-        args = (xs, xq, order32, st, en, cp.int32(n), cp.int32(nrows), cp.int32(dim), r2)
+        args = (xs, xq, order32, st, en, cp.int32(n), cp.int32(nrows), cp.int32(dim), rmax)
         kern((blocks,), (threads,), (*args, cp.int32(0), offsets, counts, dummy_j, dummy_r))
         cp.cumsum(counts, out=offsets[1:])
         m = int(offsets[-1].get())

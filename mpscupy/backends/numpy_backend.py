@@ -56,14 +56,18 @@ class NumpyBackend(Backend):
         vectorised cell list on the CPU); tests check it equals the xp version. Pairs
         come sorted by i.
         """
-        upper = cKDTree(x).query_pairs(radius, output_type="ndarray")
-        # query_pairs is inclusive at the radius; the contract is r < radius.
+        # query at a hair above the radius, then apply the contract sqrt(d.d) < radius on
+        # the same rounded distance as the xp path, so ties are decided identically
+        upper = cKDTree(x).query_pairs(radius * (1 + 1e-12), output_type="ndarray")
         i = np.concatenate([upper[:, 0], upper[:, 1]]).astype(np.int32)
         j = np.concatenate([upper[:, 1], upper[:, 0]]).astype(np.int32)
         order = np.argsort(i, kind="stable")
         i, j = i[order], j[order]
         d = x[j] - x[i]
-        r = np.sqrt(np.einsum("ij,ij->i", d, d))
+        r2 = d[:, 0] * d[:, 0]
+        for k in range(1, d.shape[1]):
+            r2 = r2 + d[:, k] * d[:, k]
+        r = np.sqrt(r2)
         keep = r < radius
         if not keep.all():
             i, j, r = i[keep], j[keep], r[keep]
