@@ -116,6 +116,15 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from mpscupy.analysis import analyze_run, summary_table
+
+    ds = analyze_run(args.out, from_time=args.from_time)
+    print(summary_table(ds))
+    print(f"mpscupy: wrote {Path(args.out) / 'spray.nc'}", file=sys.stderr)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="mpscupy", description="MPS liquid jets, sheets and droplets on GPU and CPU")
     sub = ap.add_subparsers(dest="command", parser_class=_Parser)
@@ -143,6 +152,16 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("out", metavar="OUT")
     rd.add_argument("--time", type=float, default=None, help="snapshot nearest this time (default: last)")
     rd.set_defaults(func=_cmd_render)
+    an = sub.add_parser("analyze", help="spray metrics (breakup length, spray angle, SMD) -> OUT/spray.nc")
+    an.add_argument("out", metavar="OUT")
+    an.add_argument(
+        "--from",
+        dest="from_time",
+        type=float,
+        default=None,
+        help="first snapshot time to include (default: the last half of the snapshots)",
+    )
+    an.set_defaults(func=_cmd_analyze)
     s = sub.add_parser("scenes", help="list scenes with their parameters and defaults")
     s.set_defaults(func=_cmd_scenes)
     return ap

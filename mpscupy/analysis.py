@@ -1,0 +1,608 @@
+"""Spray metrics of an impinging-jet run (the paper's section 3.1, fig. 3; SPEC section 5).
+
+One snapshot of the fluid particles is split into connected components of the particle
+graph (an edge wherever two particles are closer than ``link * l0``). The component that
+holds the particle nearest the impingement point O is the *sheet* (it is fed by the
+nozzles, so it also holds the jets); every other component is a *droplet* of equivalent
+diameter D = (6 N l0^3 / pi)^(1/3). From these:
+
+``breakup_length``
+    the largest y (relative to O) of a sheet particle inside a narrow wedge about +y,
+    ``max(|x|, |z|) <= y tan(wedge_deg)``: the distance from O along +y to the downstream
+    edge of the intact sheet, beyond which ligaments have fully detached.
+``spray_angle``
+    the angle AOB at O between the sheet's two lateral edges A and B in the y-z plane.
+    Sheet particles downstream of O (y > 0) whose distance rho = sqrt(y^2 + z^2) from O
+    lies in the window ``angle_window`` (fractions of the breakup length, default 0.3 to
+    0.8: clear of the thick impingement zone and of the broken rim) are put into
+    ``angle_bins`` equal radial bins; in each bin the polar angle phi = atan2(z, y) has a
+    largest (edge A) and a smallest (edge B) value; the angle is the mean over bins of
+    phi_max - phi_min.
+``smd``
+    the Sauter mean diameter at each station (eq. 19): sum N_i D_i^3 / sum N_i D_i^2 over
+    the droplets whose centroid lies within ``slab / 2`` of the station's y (the slab is
+    unbounded in x and z), i.e. sum D^3 / sum D^2 over those droplets.
+
+:func:`spray_metrics` computes them for one snapshot (host or device arrays),
+:func:`analyze_run` over the statistically steady snapshots of a run folder, writing
+``OUT/spray.nc``; :func:`summary_table` prints the result. Device arrays stay on the
+device until the per-component sums; only O(components) numbers cross to the host.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from mpscupy.backends import Backend, get_backend
+from mpscupy.errors import InputError
+from mpscupy.neighbors import find_pairs
+
+if TYPE_CHECKING:  # xarray is slow to import; only the functions that build datasets need it
+    import os
+
+    import xarray
+
+__all__ = ["spray_metrics", "analyze_run", "summary_table", "label_components", "equivalent_diameter"]
+
+METHODS = ("auto", "scipy", "propagation")
+#: convergence of label propagation is checked once per this many sweeps (one host sync each)
+CHECK_EVERY = 4
+#: the quantities that analyze_run averages over snapshots
+AVERAGED = ("breakup_length", "spray_angle", "smd", "n_droplets")
+
+DEFINITIONS = {
+    "droplet_definition": (
+        "connected components of the particle graph with an edge wherever two fluid particles are closer "
+        "than link*l0; the component holding the particle nearest O is the sheet, every other component "
+        "is a droplet of N particles with equivalent diameter D = (6 N l0^3 / pi)^(1/3)"
+    ),
+    "breakup_length_definition": (
+        "largest y - y_O of a sheet particle inside the wedge max(|x - x_O|, |z - z_O|) <= (y - y_O) "
+        "tan(wedge_deg) about the +y axis: distance from O along +y to the downstream edge of the "
+        "intact sheet (paper 3.1, fig. 3)"
+    ),
+    "spray_angle_definition": (
+        "angle AOB between the sheet's lateral edges in the y-z plane: sheet particles with y > y_O and "
+        "rho = sqrt((y - y_O)^2 + (z - z_O)^2) in [r_lo, r_hi] (angle_window times the breakup length, "
+        "or angle_radii) are split into angle_bins equal radial bins; per bin the polar angle "
+        "phi = atan2(z - z_O, y - y_O) gives max - min; the angle is the mean over bins with >= 2 "
+        "particles"
+    ),
+    "smd_definition": (
+        "Sauter mean diameter, paper eq. 19: sum N_i D_i^3 / sum N_i D_i^2 over the droplets whose "
+        "centroid y lies within slab/2 of the station (slab unbounded in x and z)"
+    ),
+}
+
+
+# --------------------------------------------------------------------------- components
+
+
+def _infer_backend(positions: Any, backend: Backend | str | None) -> Backend:
+    if backend is not None:
+        return get_backend(backend)
+    # only the backend module may import cupy; a device array announces itself by this attribute
+    if hasattr(positions, "__cuda_array_interface__"):
+        return get_backend("cupy")
+    return get_backend("numpy")
+
+
+def _propagate(bk: Backend, i: Any, j: Any, n: int) -> Any:
+    """Component labels by min-label propagation with hooking and pointer jumping, in ``bk.xp``.
+
+    Each sweep hooks (``f[f[i]] = min(f[f[i]], f[j])`` over every pair, a scatter-min)
+    and jumps pointers (``f = f[f]``). ``f[p]`` is always a particle of p's component and
+    never increases, so the loop ends. At a fixed point f = f[f], so hooking gives
+    f[i] <= f[j] for every ordered pair, both ways round: f is constant on a component
+    and equals its smallest index m (f[m] <= m, and no label in the component is below
+    m). Hooking roots and jumping pointers carry labels across a component in a few tens
+    of sweeps rather than one link per sweep (20 for a 20000-particle chain).
+    """
+    xp = bk.xp
+    f = xp.arange(n, dtype=xp.int64)
+    if i.shape[0] == 0:
+        return f
+    i = i.astype(xp.int64)
+    j = j.astype(xp.int64)
+    while True:
+        before = f
+        # several sweeps per check: the check is the only host sync of the loop
+        for _ in range(CHECK_EVERY):
+            f = bk.segment_min(f[i], f[j], n, f)  # hook: the root of i's tree adopts j's label
+            f = f[f]  # pointer jumping
+        if not bool((f != before).any()):
+            return f
+
+
+def _canonical(bk: Backend, rep: Any, n: int) -> tuple[Any, int]:
+    """Labels 0..k-1 numbered by the smallest particle index of each component.
+
+    ``rep[p]`` is the smallest index of p's component; the numbering does not depend on the
+    method that found the components, so two methods can be compared array for array.
+    """
+    xp = bk.xp
+    is_rep = xp.zeros(n, dtype=xp.int64)
+    is_rep[rep] = 1
+    rank = xp.cumsum(is_rep) - 1
+    return rank[rep], int(bk.to_host(rank[-1])) + 1
+
+
+def label_components(
+    positions: Any,
+    radius: float,
+    *,
+    method: str = "auto",
+    backend: Backend | str | None = None,
+) -> tuple[Any, int]:
+    """Connected components of the graph linking particles closer than ``radius``.
+
+    Returns ``(labels, n_components)``: int64 labels on the backend's device, numbered
+    0, 1, ... in order of the smallest particle index of each component (the same array
+    whatever the method). ``method``: ``"scipy"`` runs ``connected_components`` of the
+    backend's csgraph (SciPy's; on the GPU cupyx's, or SciPy's on a host copy where
+    cupyx lacks pylibcugraph); ``"propagation"`` runs label propagation written in
+    ``xp``; ``"auto"`` takes the backend's csgraph where it has one, else propagation.
+    """
+    if method not in METHODS:
+        raise InputError(f"unknown component method {method!r}; expected one of {', '.join(METHODS)}")
+    bk = _infer_backend(positions, backend)
+    xp = bk.xp
+    x = bk.asarray(positions, dtype=xp.float64)
+    n = int(x.shape[0])
+    if n == 0:
+        return xp.zeros(0, dtype=xp.int64), 0
+    pairs = find_pairs(x, radius, bk)
+    use = method
+    if method == "auto":
+        use = "scipy" if bk.csgraph is not None else "propagation"
+    if use == "propagation":
+        return _canonical(bk, _propagate(bk, pairs.i, pairs.j, n), n)
+
+    ones = xp.ones(pairs.j.shape[0], dtype=xp.int8)
+    if bk.csgraph is not None:
+        graph = bk.csr(ones, pairs.j, pairs.indptr, (n, n))
+        k, raw = bk.csgraph.connected_components(graph, directed=False)
+        raw = xp.asarray(raw, dtype=xp.int64)
+    else:
+        import scipy.sparse
+        import scipy.sparse.csgraph
+
+        graph = scipy.sparse.csr_matrix(
+            (bk.to_host(ones), bk.to_host(pairs.j), bk.to_host(pairs.indptr)), shape=(n, n)
+        )
+        k, raw_h = scipy.sparse.csgraph.connected_components(graph, directed=False)
+        raw = bk.asarray(raw_h.astype(np.int64))
+    k = int(k)
+    # csgraph numbers components in its own order; map each to its smallest particle index
+    first = bk.segment_min(raw, xp.arange(n, dtype=xp.int64), k, xp.full(k, n, dtype=xp.int64))
+    return _canonical(bk, first[raw], n)
+
+
+def equivalent_diameter(n_particles: Any, l0: float) -> np.ndarray:
+    """Diameter of the sphere with the volume of N particles: D = (6 N l0^3 / pi)^(1/3)."""
+    return np.cbrt(6.0 * np.asarray(n_particles, dtype=np.float64) * l0**3 / math.pi)
+
+
+def _default_size_edges(l0: float) -> np.ndarray:
+    # bins of N in [2^k, 2^(k+1)): the edges go through the same formula as the droplets,
+    # so a droplet of exactly 2^k particles lands in bin k, not on a rounded edge
+    return np.append(equivalent_diameter(2.0 ** np.arange(21), l0), np.inf)
+
+
+# --------------------------------------------------------------------------- one snapshot
+
+
+def _check_positive(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise InputError(f"{name} must be a positive finite number, got {value!r}")
+    return v
+
+
+def spray_metrics(
+    positions: Any,
+    l0: float,
+    *,
+    origin: Sequence[float] = (0.0, 0.0, 0.0),
+    stations: Sequence[float] = (0.010, 0.020),
+    slab: float = 0.001,
+    link: float = 1.5,
+    wedge_deg: float = 10.0,
+    angle_window: tuple[float, float] = (0.3, 0.8),
+    angle_radii: tuple[float, float] | None = None,
+    angle_bins: int = 5,
+    size_edges: Sequence[float] | None = None,
+    method: str = "auto",
+    backend: Backend | str | None = None,
+) -> xarray.Dataset:
+    """Breakup length, spray angle, SMD and droplet sizes of one snapshot (paper 3.1, fig. 3).
+
+    Parameters
+    ----------
+    positions : (N, 3) fluid particle positions [m], NumPy or device array.
+    l0 : particle spacing [m]; sets the link distance and the droplet volumes.
+    origin : the impingement point O.
+    stations : distances downstream of O (along +y) of the SMD slabs [m].
+    slab : slab thickness [m]; a droplet counts when |y_centroid - y_O - station| <= slab/2.
+    link : particles closer than ``link * l0`` belong to one component.
+    wedge_deg : half-angle of the wedge about +y in which the breakup length is measured.
+    angle_window : radial window of the spray angle as fractions of the breakup length.
+    angle_radii : the window as absolute radii [m] instead (r_lo, r_hi).
+    angle_bins : number of radial bins over the window.
+    size_edges : droplet diameter bin edges [m] of the histogram; default: bins of the
+        particle count N in [2^k, 2^(k+1)), k = 0..20, the last one open.
+    method : component labelling, see :func:`label_components`.
+    backend : backend object or name; default from the array (device arrays -> cupy).
+
+    Returns an ``xarray.Dataset`` with ``breakup_length`` (m), ``spray_angle`` (deg),
+    ``smd`` and ``n_droplets`` and ``size_histogram`` per ``station``, the per-bin angles,
+    particle and component counts; the definitions and the parameters are in attrs, and
+    a quantity that is undefined (no droplet in a slab, no sheet in the wedge) is NaN with
+    the reason in ``smd_note`` / ``breakup_length_note`` / ``spray_angle_note``.
+    """
+    import xarray as xr
+
+    l0 = _check_positive("l0", l0)
+    slab = _check_positive("slab", slab)
+    link = _check_positive("link", link)
+    if not 0 < float(wedge_deg) < 90:
+        raise InputError(f"wedge_deg must lie in (0, 90), got {wedge_deg}")
+    if int(angle_bins) < 1:
+        raise InputError(f"angle_bins must be at least 1, got {angle_bins}")
+    angle_bins = int(angle_bins)
+    lo_f, hi_f = (float(v) for v in angle_window)
+    if not 0 <= lo_f < hi_f:
+        raise InputError(f"angle_window must be two fractions 0 <= lo < hi, got {angle_window}")
+    if angle_radii is not None and not 0 <= float(angle_radii[0]) < float(angle_radii[1]):
+        raise InputError(f"angle_radii must be two radii 0 <= r_lo < r_hi, got {angle_radii}")
+    st_y = np.asarray(stations, dtype=np.float64).reshape(-1)
+    edges = _default_size_edges(l0) if size_edges is None else np.asarray(size_edges, dtype=np.float64)
+    if edges.ndim != 1 or edges.size < 2 or not np.all(np.diff(edges) > 0):
+        raise InputError("size_edges must be at least two increasing diameters")
+
+    bk = _infer_backend(positions, backend)
+    xp = bk.xp
+    x = bk.asarray(positions, dtype=xp.float64)
+    if x.ndim != 2 or x.shape[1] != 3:
+        raise InputError(f"spray metrics need 3-D positions of shape (N, 3), got {tuple(x.shape)}")
+    n = int(x.shape[0])
+    o = np.asarray(origin, dtype=np.float64).reshape(3)
+    p = x - bk.asarray(o)
+    notes = {"smd_note": "", "breakup_length_note": "", "spray_angle_note": ""}
+
+    breakup = math.nan
+    bin_width = np.full(angle_bins, np.nan)
+    r_lo = r_hi = math.nan
+    n_sheet = 0
+    if n == 0:
+        n_comp = 0
+        sizes = np.zeros(0, dtype=np.int64)
+        cy = np.zeros(0)
+        notes["breakup_length_note"] = notes["spray_angle_note"] = "no fluid particles"
+    else:
+        labels, n_comp = label_components(p, link * l0, method=method, backend=bk)
+        sizes = bk.to_host(xp.bincount(labels, minlength=n_comp)).astype(np.int64)
+        # only y of the centroids is needed: the slabs are unbounded in x and z
+        cy = bk.to_host(bk.segment_sum(labels, p[:, 1], n_comp)) / sizes
+        # the sheet is the component fed by the nozzles: the one that reaches O
+        sheet_label = labels[xp.argmin((p * p).sum(axis=1))]
+        sheet = labels == sheet_label
+        n_sheet = int(bk.to_host(sheet.sum()))
+        px, py, pz = p[:, 0], p[:, 1], p[:, 2]
+
+        # breakup length: largest y of the sheet in the wedge about +y
+        tan_w = math.tan(math.radians(float(wedge_deg)))
+        in_wedge = sheet & (py > 0) & (xp.maximum(xp.abs(px), xp.abs(pz)) <= py * tan_w)
+        breakup = float(bk.to_host(xp.where(in_wedge, py, -xp.inf).max()))
+        if not math.isfinite(breakup):
+            breakup = math.nan
+            notes["breakup_length_note"] = f"no sheet particle in the {wedge_deg} deg wedge about +y"
+
+        # spray angle: polar-angle extremes of the sheet in radial bins of the y-z plane
+        if angle_radii is not None:
+            r_lo, r_hi = float(angle_radii[0]), float(angle_radii[1])
+        elif math.isfinite(breakup):
+            r_lo, r_hi = lo_f * breakup, hi_f * breakup
+        if math.isfinite(r_lo):
+            rho = xp.sqrt(py * py + pz * pz)
+            # y > 0 keeps the jets, which arrive from y < 0 with phi near +-180 deg, out of the edges
+            sel = sheet & (py > 0) & (rho >= r_lo) & (rho <= r_hi)
+            rho_s, phi_s = rho[sel], xp.arctan2(pz[sel], py[sel])
+            b = xp.clip(xp.floor((rho_s - r_lo) / (r_hi - r_lo) * angle_bins), 0, angle_bins - 1)
+            b = b.astype(xp.int64)
+            inf = xp.full(angle_bins, xp.inf)
+            phi_max = -bk.to_host(bk.segment_min(b, -phi_s, angle_bins, inf))
+            phi_min = bk.to_host(bk.segment_min(b, phi_s, angle_bins, inf))
+            count = bk.to_host(xp.bincount(b, minlength=angle_bins))[:angle_bins]
+            # a bin with a single particle has no width: it is not an edge-to-edge measurement
+            bin_width = np.where(count >= 2, np.degrees(phi_max - phi_min), np.nan)
+            if not np.isfinite(bin_width).any():
+                notes["spray_angle_note"] = (
+                    f"fewer than 2 sheet particles in every radial bin of [{r_lo:.6g}, {r_hi:.6g}] m"
+                )
+        else:
+            notes["spray_angle_note"] = "no breakup length to place the radial window (set angle_radii)"
+
+    drop = np.ones(n_comp, dtype=bool)
+    if n:
+        drop[int(bk.to_host(sheet_label))] = False
+    d_drop = equivalent_diameter(sizes[drop], l0)
+    cy_drop = cy[drop]
+    smd = np.full(st_y.size, np.nan)
+    n_drop = np.zeros(st_y.size, dtype=np.int64)
+    hist = np.zeros((st_y.size, edges.size - 1), dtype=np.int64)
+    empty = []
+    for s, y_s in enumerate(st_y):
+        # the slab boundary is inclusive: a centroid exactly on y_s +- slab/2 counts
+        d_s = d_drop[np.abs(cy_drop - y_s) <= 0.5 * slab]
+        n_drop[s] = d_s.size
+        hist[s] = np.histogram(d_s, bins=edges)[0]
+        if d_s.size:
+            smd[s] = np.sum(d_s**3) / np.sum(d_s**2)
+        else:
+            empty.append(f"{y_s:.6g}")
+    if n == 0:
+        notes["smd_note"] = "no fluid particles"
+    elif not drop.any():
+        notes["smd_note"] = "no droplets: every particle belongs to the sheet"
+    elif empty:
+        notes["smd_note"] = f"no droplet centroid in the slab of station(s) y = {', '.join(empty)} m"
+
+    lower, upper = edges[:-1], edges[1:]
+    coords = {
+        "station": ("station", st_y, {"units": "m", "long_name": "slab centre: distance downstream of O"}),
+        "size_bin": ("size_bin", np.arange(lower.size)),
+        "size_lower": ("size_bin", lower, {"units": "m", "long_name": "lower edge of the diameter bin"}),
+        "size_upper": ("size_bin", upper, {"units": "m", "long_name": "upper edge of the diameter bin"}),
+        "angle_bin": ("angle_bin", np.arange(angle_bins)),
+    }
+    radial = (
+        np.linspace(r_lo, r_hi, angle_bins + 1) if math.isfinite(r_lo) else np.full(angle_bins + 1, np.nan)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN bins: the angle is NaN by design
+        angle = float(np.nanmean(bin_width)) if np.isfinite(bin_width).any() else math.nan
+
+    def var(dims: Any, data: Any, units: str, long_name: str) -> tuple[Any, Any, dict[str, str]]:
+        return (dims, data, {"units": units, "long_name": long_name})
+
+    data_vars = {
+        "breakup_length": var((), breakup, "m", "sheet breakup length along +y from O"),
+        "spray_angle": var((), angle, "deg", "spray (atomization) angle AOB in the y-z plane"),
+        "smd": var("station", smd, "m", "Sauter mean diameter of the droplets in the slab (eq. 19)"),
+        "n_droplets": var("station", n_drop, "1", "droplets whose centroid lies in the slab"),
+        "size_histogram": var(
+            ("station", "size_bin"), hist, "1", "droplets in the slab per equivalent-diameter bin"
+        ),
+        "spray_angle_bin": var(
+            "angle_bin", bin_width, "deg", "phi_max - phi_min of the sheet per radial bin"
+        ),
+        "angle_bin_r_lo": var("angle_bin", radial[:-1], "m", "inner radius of the radial bin"),
+        "angle_bin_r_hi": var("angle_bin", radial[1:], "m", "outer radius of the radial bin"),
+        "n_particles": var((), n, "1", "fluid particles analysed"),
+        "n_sheet_particles": var((), n_sheet, "1", "particles of the sheet component"),
+        "n_components": var((), n_comp, "1", "connected components (sheet + droplets)"),
+        "n_droplets_total": var((), int(drop.sum()), "1", "droplets anywhere"),
+    }
+    attrs = {
+        "description": "spray metrics of one snapshot (Gou, Zhang & Zheng 2019, section 3.1, fig. 3)",
+        **DEFINITIONS,
+        **notes,
+        "l0": l0,
+        "link": link,
+        "slab": slab,
+        "wedge_deg": float(wedge_deg),
+        "angle_window": np.asarray([lo_f, hi_f]),
+        "angle_bins": angle_bins,
+        "origin": o,
+        "component_method": method,
+        "backend": bk.name,
+    }
+    if angle_radii is not None:
+        attrs["angle_radii"] = np.asarray(angle_radii, dtype=np.float64)
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+# --------------------------------------------------------------------------- a whole run
+
+
+def _steady_snapshots(
+    snaps: list[tuple[str, float, int]], from_time: float | None, where: Path
+) -> list[tuple[str, float, int]]:
+    by_time = sorted(snaps, key=lambda s: (s[1], s[2]))
+    if not by_time:
+        raise InputError(f"{where} holds no snapshots to analyse")
+    if from_time is None:
+        # statistically steady by default means the later half of the snapshots in time
+        return by_time[len(by_time) // 2 :]
+    chosen = [s for s in by_time if s[1] >= from_time]
+    if not chosen:
+        raise InputError(
+            f"no snapshot at or after t = {from_time:g} s in {where}; the last is at {by_time[-1][1]:g} s"
+        )
+    return chosen
+
+
+def _mean_sem(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """NaN-aware mean over axis 0, standard error std(ddof=1)/sqrt(n), and n (finite values)."""
+    v = np.asarray(values, dtype=np.float64)
+    ok = np.isfinite(v)
+    cnt = ok.sum(axis=0)
+    total = np.where(ok, v, 0.0).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(cnt > 0, total / cnt, np.nan)
+        dev = np.where(ok, v - mean, 0.0)
+        var = np.where(cnt > 1, (dev * dev).sum(axis=0) / (cnt - 1), np.nan)
+        sem = np.sqrt(var / cnt)
+    return mean, sem, cnt
+
+
+def _attr_value(v: Any) -> Any:
+    # netCDF attributes hold numbers and strings only
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, (int, float, str)):
+        return v
+    return str(v)
+
+
+def analyze_run(
+    out_dir: str | os.PathLike[str],
+    from_time: float | None = None,
+    *,
+    backend: Backend | str | None = None,
+    **metric_options: Any,
+) -> xarray.Dataset:
+    """Spray metrics over the statistically steady snapshots of a run; writes ``OUT/spray.nc``.
+
+    Every snapshot at or after ``from_time`` (default: the later half of the snapshots
+    in time) is analysed with :func:`spray_metrics` on its fluid particles (kind 0) and
+    the run's l0 (run.json ``parameters.l0``). The dataset holds the series along
+    ``time`` (with ``step``), and per averaged quantity q (breakup_length, spray_angle,
+    smd, n_droplets) ``q_mean``, ``q_sem`` (std with ddof=1 over sqrt(n)) and ``q_count``
+    over the finite values (the paper takes each station's SMD as the mean over times),
+    plus ``size_histogram_total``; attrs carry the run's parameters, device and version.
+    ``metric_options`` go to :func:`spray_metrics`. A missing or damaged run -> InputError.
+    """
+    import xarray as xr
+
+    from mpscupy.io import SPRAY_NC, _atomic_write, list_snapshots, read_run_info, read_snapshot
+
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise InputError(f"cannot analyse {out}: no such run folder")
+    info = read_run_info(out)
+    params = info.get("parameters")
+    if not isinstance(params, dict) or params.get("l0") is None:
+        raise InputError(f"cannot analyse {out}: run.json has no parameters.l0")
+    l0 = _check_positive("parameters.l0 of run.json", params["l0"])
+    chosen = _steady_snapshots(list_snapshots(out), from_time, out)
+
+    per_snapshot = []
+    note_count: dict[str, int] = {}
+    for name, _t, _step in chosen:
+        snap = read_snapshot(out, name)
+        fluid = np.asarray(snap["kind"]) == 0
+        ds = spray_metrics(np.asarray(snap["position"])[fluid], l0, backend=backend, **metric_options)
+        for key in ("breakup_length_note", "spray_angle_note", "smd_note"):
+            if ds.attrs[key]:
+                text = f"{key[:-5]}: {ds.attrs[key]}"
+                note_count[text] = note_count.get(text, 0) + 1
+        per_snapshot.append(
+            ds.expand_dims(time=[float(snap["time"])]).assign_coords(step=("time", [int(snap["step"])]))
+        )
+    ds = xr.concat(
+        per_snapshot,
+        dim="time",
+        data_vars="all",
+        coords="minimal",
+        compat="override",
+        join="exact",
+        combine_attrs="override",
+    )
+    ds["time"].attrs.update(units="s", long_name="simulated time of the snapshot")
+    ds["step"].attrs.update(units="1", long_name="time step of the snapshot")
+
+    for q in AVERAGED:
+        mean, sem, cnt = _mean_sem(ds[q].values)
+        dims = ds[q].dims[1:]
+        units = ds[q].attrs["units"]
+        ds[f"{q}_mean"] = (dims, mean, {"units": units, "long_name": f"mean over snapshots of {q}"})
+        ds[f"{q}_sem"] = (dims, sem, {"units": units, "long_name": f"standard error of the mean of {q}"})
+        ds[f"{q}_count"] = (dims, cnt, {"units": "1", "long_name": f"snapshots with a finite {q}"})
+    ds["size_histogram_total"] = ds["size_histogram"].sum("time")
+    ds["size_histogram_total"].attrs.update(
+        units="1", long_name="droplets in the slab per bin, all snapshots"
+    )
+
+    n = len(chosen)
+    for key in ("smd_note", "breakup_length_note", "spray_angle_note"):
+        ds.attrs.pop(key, None)  # per-snapshot notes are summarised in `notes` below
+    ds.attrs.update(
+        description=(
+            "spray metrics per snapshot (dim time) and their means and standard errors over the "
+            "statistically steady snapshots (Gou, Zhang & Zheng 2019, section 3.1, fig. 3)"
+        ),
+        notes="; ".join(f"{text} ({c} of {n} snapshots)" for text, c in note_count.items()),
+        n_snapshots=n,
+        from_time=float(chosen[0][1]) if from_time is None else float(from_time),
+        from_time_rule="later half of the snapshots in time" if from_time is None else "given",
+        scene=_attr_value(info.get("scene", "")),
+        device=_attr_value(info.get("device", "")),
+        version=_attr_value(info.get("version", "")),
+        run_backend=_attr_value(info.get("backend", "")),
+    )
+    for key in ("theta", "velocity", "d", "l0", "preset", "jet_length"):
+        if params.get(key) is not None:
+            ds.attrs[key] = _attr_value(params[key])
+
+    target = out / SPRAY_NC
+
+    def write(tmp: Path) -> None:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+
+    try:
+        _atomic_write(target, write)
+    except OSError as exc:
+        raise InputError(f"cannot write {target}: {exc.strerror or exc}") from exc
+    return ds
+
+
+# --------------------------------------------------------------------------- printing
+
+
+def _fmt(v: float, scale: float = 1.0, digits: int = 4) -> str:
+    v = float(v)
+    return f"{v * scale:.{digits}g}" if math.isfinite(v) else "-"
+
+
+def summary_table(ds: xarray.Dataset) -> str:
+    """A short printable table of the metrics: means +- standard errors of analyze_run's
+    dataset, or the values of a single spray_metrics snapshot."""
+    averaged = "breakup_length_mean" in ds
+
+    def row(label: str, key: str, unit: str, scale: float, sel: dict[str, int] | None = None) -> str:
+        if averaged:
+            mean = ds[f"{key}_mean"].isel(sel or {}).item()
+            sem = ds[f"{key}_sem"].isel(sel or {}).item()
+            return f"{label:<24}{_fmt(mean, scale):>12}{_fmt(sem, scale):>12}  {unit}"
+        return f"{label:<24}{_fmt(ds[key].isel(sel or {}).item(), scale):>12}{'':>12}  {unit}"
+
+    head = []
+    a = ds.attrs
+    if averaged:
+        parts = [f"{a['n_snapshots']} snapshots from t = {a['from_time']:.4g} s"]
+        if "theta" in a:
+            parts.append(f"theta {a['theta']:g} deg")
+        if "velocity" in a:
+            parts.append(f"V {a['velocity']:g} m/s")
+        parts.append(f"l0 {a['l0']:.3g} m")
+        head.append("spray metrics: " + ", ".join(parts))
+    else:
+        head.append(f"spray metrics of one snapshot: {int(ds['n_particles'])} particles, l0 {a['l0']:.3g} m")
+    lines = [
+        *head,
+        f"{'quantity':<24}{'mean' if averaged else 'value':>12}{'sem' if averaged else '':>12}  unit",
+    ]
+    lines.append(row("breakup length", "breakup_length", "mm", 1e3))
+    lines.append(row("spray angle", "spray_angle", "deg", 1.0))
+    for s, y in enumerate(ds["station"].values):
+        lines.append(row(f"SMD at y = {y * 1e3:g} mm", "smd", "um", 1e6, {"station": s}))
+        lines.append(row(f"droplets at y = {y * 1e3:g} mm", "n_droplets", "", 1.0, {"station": s}))
+    notes = (
+        a.get("notes")
+        if averaged
+        else "; ".join(a[k] for k in ("breakup_length_note", "spray_angle_note", "smd_note") if a.get(k))
+    )
+    if notes:
+        lines.append(f"notes: {notes}")
+    return "\n".join(lines)
