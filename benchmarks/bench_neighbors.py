@@ -10,7 +10,6 @@ Each time is the median of several calls after a warm-up (device synchronised).
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime as dt
 import os
 import platform
@@ -21,6 +20,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import append_csv  # noqa: E402
 
 import mpscupy  # noqa: E402
 from mpscupy.backends import BackendUnavailable, get_backend  # noqa: E402
@@ -113,14 +115,7 @@ def main() -> None:
                         bk.xp.get_default_memory_pool().free_all_blocks()
     if not rows:
         return
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    new = not out.exists()
-    with out.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        if new:
-            w.writeheader()
-        w.writerows(rows)
+    append_csv(args.out, rows, list(rows[0]))
     md = Path(args.results_md)
     with md.open("a") as fh:
         fh.write(f"\n### Neighbour search, {date}, {rows[-1]['device']} ({os.uname().nodename})\n\n")

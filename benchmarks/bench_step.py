@@ -12,7 +12,6 @@ solve_s, other_s, solver_iterations, version) and a table to RESULTS.md.
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime as dt
 import sys
 import time
@@ -21,6 +20,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import append_csv  # noqa: E402
 
 import mpscupy  # noqa: E402
 from mpscupy import Simulation, make_case  # noqa: E402
@@ -130,14 +132,7 @@ def main() -> None:
                 )
     if not rows:
         return
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    new = not out.exists()
-    with out.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=FIELDS)
-        if new:
-            w.writeheader()
-        w.writerows(rows)
+    append_csv(args.out, rows, FIELDS)
     with Path(args.results_md).open("a") as fh:
         devices = sorted({r["device"] for r in rows})
         fh.write(f"\n### {args.title}, {rows[0]['date']}, {' / '.join(devices)}\n\n")

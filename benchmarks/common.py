@@ -1,0 +1,18 @@
+"""Shared helpers of the benchmark scripts."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+
+def append_csv(path: str | Path, rows: list[dict], fields: list[str]) -> None:
+    """Append rows to a CSV file, writing the header when the file is new."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    new = not out.exists()
+    with out.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        if new:
+            w.writeheader()
+        w.writerows(rows)
