@@ -63,6 +63,7 @@ def gradient(
     n0: float,
     dim: int,
     phi_ref: Any = None,
+    l0: float = 1.0,
 ) -> Any:
     """Gradient model (eq. 5): (d/n0) sum_j (phi_j - phi_ref_i) dx_ij w_ij / r_ij^2.
 
@@ -73,7 +74,8 @@ def gradient(
     xp = backend.xp
     ref = phi if phi_ref is None else phi_ref
     n = phi.shape[0]
-    coef = (phi[pairs_j] - ref[pairs_i]) * w / xp.maximum(r * r, 1e-300)
+    # r is capped as in w, so coincident particles (dx = 0) contribute nothing finite or not
+    coef = (phi[pairs_j] - ref[pairs_i]) * w / xp.maximum(r * r, (R_MIN * l0) ** 2)
     return (dim / n0) * backend.segment_sum(pairs_i, dx * coef[:, None], n)
 
 

@@ -146,6 +146,25 @@ NUMERICS = {
         "Verlet skin of the neighbour list, in l0 (one search serves both stages)",
         check=non_negative,
     ),
+    "max_retries": Param(
+        "max_retries", 3, int, "stability guard: retries of a failed step with dt halved", check=non_negative
+    ),
+    "pile_up": Param(
+        "pile_up",
+        0.05,
+        float,
+        "stability guard: a fluid pair closer than this (in l0) is a failure (0: off)",
+        check=non_negative,
+    ),
+    "speed_limit": Param(
+        "speed_limit",
+        None,
+        float,
+        "stability guard: largest plausible speed (default: the scene's)",
+        "m/s",
+        check=positive,
+        optional=True,
+    ),
     "rtol": Param("rtol", 1e-8, float, "relative tolerance of the pressure solve", check=positive),
     "maxiter": Param(
         "maxiter", None, int, "iteration limit of the pressure solve", check=positive, optional=True

@@ -18,7 +18,7 @@ import numpy as np
 
 from mpscupy import __version__
 from mpscupy.backends import Backend, get_backend
-from mpscupy.errors import MpsError
+from mpscupy.errors import Diverged, MpsError, SolverNotConverged
 from mpscupy.progress import Progress
 from mpscupy.scenes import Case, make_case
 from mpscupy.state import ParticleState
@@ -67,12 +67,38 @@ class Simulation:
 
     # -- one step ------------------------------------------------------------------
     def step(self) -> StepReport:
-        """Advance by one adaptive time step."""
+        """Advance by one adaptive time step, under the stability guard.
+
+        A step that gives non-finite values, a speed beyond the scene's bound, a
+        fluid pair closer than ``pile_up`` l0 or an unconverged pressure solve is
+        undone and retried with dt halved, up to ``max_retries`` times; then the
+        run stops with :class:`~mpscupy.errors.Diverged` naming the step, time,
+        cause and worst particle.
+        """
         t0 = _time.perf_counter()
         self.case.scene.before_step(self)
         vmax = self._max_speed()
         dt, limit = self.method.time_step(vmax)
-        report = self.method.advance(self.state, dt, self.time, limit)
+        st = self.state
+        n = st.n
+        saved = (st.position[:n].copy(), st.velocity[:n].copy(), st.pressure[:n].copy())
+        retries = int(self.params.get("max_retries", 3))
+        for attempt in range(retries + 1):
+            try:
+                report = self.method.advance(st, dt, self.time, limit)
+                cause = self._failure(report)
+            except SolverNotConverged as exc:
+                cause = str(exc)
+            if cause is None:
+                break
+            st.position[:n], st.velocity[:n], st.pressure[:n] = saved
+            if attempt == retries:
+                raise Diverged(
+                    f"step {self.step_count + 1} at t = {self.time:.6g} s diverged: {cause} "
+                    f"(still after {retries} retries with dt halved down to {dt:.3g} s)"
+                )
+            dt *= 0.5
+            limit = f"{limit.split('/')[0]}/{2 ** (attempt + 1)}"
         self.time += dt
         self.step_count += 1
         self.last_report = report
@@ -96,6 +122,22 @@ class Simulation:
         if self.writer is not None:
             self.writer.add_diagnostics(row)
         return report
+
+    def _failure(self, report: StepReport) -> str | None:
+        """Why a step must be undone, or None."""
+        p = self.params
+        if not report.finite or report.max_speed != report.max_speed:
+            return "non-finite position, velocity or pressure"
+        pile = float(p.get("pile_up", 0.0)) * float(p["l0"])
+        if report.min_distance < pile:
+            return (
+                f"particles piling up: fluid particle id {report.min_distance_id} is "
+                f"{report.min_distance / float(p['l0']):.3g} l0 from another"
+            )
+        bound = p.get("speed_limit") or self.case.scene.speed_bound(p)
+        if bound is not None and report.max_speed > bound:
+            return f"speed {report.max_speed:.3g} m/s exceeds the bound {bound:.3g} m/s"
+        return None
 
     def _max_speed(self) -> float:
         st = self.state
@@ -154,6 +196,9 @@ class Simulation:
             status = "completed"
         except KeyboardInterrupt:
             status = "interrupted"
+            raise
+        except Diverged as exc:
+            status, error = "diverged", str(exc)
             raise
         except Exception as exc:
             status, error = "failed", f"{type(exc).__name__}: {exc}"

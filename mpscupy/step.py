@@ -20,7 +20,7 @@ from typing import Any
 from mpscupy.backends import Backend
 from mpscupy.errors import SolverNotConverged
 from mpscupy.neighbors import Pairs, find_pairs
-from mpscupy.operators import lattice_constants, weight
+from mpscupy.operators import R_MIN, lattice_constants, weight
 from mpscupy.physics import Stage, StageContext, build_stages
 from mpscupy.ppe import free_surface, ppe_system
 from mpscupy.solvers import check_converged, get_solver
@@ -42,6 +42,10 @@ class StepReport:
     max_speed: float
     timings: dict[str, float] = field(default_factory=dict)
     neighbor_rebuilds: int = 1
+    #: for the stability guard: all fluid values finite, and the closest fluid pair at r*
+    finite: bool = True
+    min_distance: float = math.inf
+    min_distance_id: int = -1
 
 
 class MPSMethod:
@@ -215,7 +219,8 @@ class MPSMethod:
                 p_nb = xp.where(g_ok, p_all[gj], xp.inf)
                 p_hat = bk.segment_min(gi, p_nb, st.n_fluid, p_fluid)
                 pair_p = p_all[gj] - p_hat[gi]
-            coef = pair_p * gw / xp.maximum(r_star[pf0:] ** 2, 1e-300)
+            # r is capped as in w: coincident particles (dx = 0) get no force, never inf/NaN
+            coef = pair_p * gw / xp.maximum(r_star[pf0:] ** 2, (R_MIN * l0) ** 2)
             grad = (d / self.n0) * bk.segment_sum(gi, dx_star[pf0:] * coef[:, None], st.n_fluid)
             du = -(dt / self.rho) * grad
             st.velocity[fl] = u_star[fl] + du
@@ -223,11 +228,19 @@ class MPSMethod:
             st.pressure[nd:n] = pressure
             st.pressure[:nd] = 0.0
 
-        # one transfer for every scalar the diagnostics need
+        # one transfer for every scalar the diagnostics and the stability guard need
         uf = st.velocity[fl]
         sp2 = (uf * uf).sum(axis=1)
-        n_surf, ke, vmax2 = bk.scalars_to_host(
-            surface[nb - nd :].sum(), 0.5 * self.rho * l0**d * sp2.sum(), sp2.max() if st.n_fluid else 0.0
+        fluid_pair = (gj >= nb) & (gi >= 0)
+        rf = xp.where(fluid_pair, r_star[pf0:], xp.inf)
+        k_min = xp.argmin(rf) if rf.shape[0] else xp.asarray(0)
+        n_surf, ke, vmax2, finite, rmin, id_min = bk.scalars_to_host(
+            surface[nb - nd :].sum(),
+            0.5 * self.rho * l0**d * sp2.sum(),
+            sp2.max() if st.n_fluid else 0.0,
+            xp.isfinite(sp2.sum() + st.position[fl].sum() + pressure.sum()),
+            rf[k_min] if rf.shape[0] else xp.inf,
+            st.id[fl][gi[k_min]] if rf.shape[0] else -1,
         )
         return StepReport(
             dt=dt,
@@ -237,8 +250,11 @@ class MPSMethod:
             solver_iterations=int(iterations),
             solver_residual=float(residual),
             kinetic_energy=ke,
-            max_speed=math.sqrt(vmax2),
+            max_speed=math.sqrt(vmax2) if vmax2 == vmax2 else math.nan,
             timings=timings,
+            finite=bool(finite),
+            min_distance=float(rmin),
+            min_distance_id=int(id_min) if id_min == id_min else -1,
             neighbor_rebuilds=rebuilds,
         )
 

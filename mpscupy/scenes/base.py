@@ -59,6 +59,10 @@ class Scene:
         """Default physical end time."""
         return 1.0
 
+    def speed_bound(self, p: dict[str, Any]) -> float | None:
+        """Largest plausible speed (m/s) for the stability guard; None: no bound."""
+        return None
+
     def snapshot_every(self, p: dict[str, Any]) -> float:
         return self.t_end(p) / 20.0
 

@@ -50,6 +50,10 @@ class DamBreak(Scene):
         pos, kind = combine(open_tank(inner, l0), fluid(water))
         return Initial(pos, np.zeros_like(pos), kind)
 
+    def speed_bound(self, p: dict[str, Any]) -> float | None:
+        # free fall over the column height, with a wide margin for splashes
+        return 10.0 * math.sqrt(2.0 * abs(p["g"]) * 2.0 * p["a"]) if p["g"] else None
+
     def t_end(self, p: dict[str, Any]) -> float:
         # T = t sqrt(2g/a) = 3, the range of the Koshizuka & Oka data
         return 3.0 / math.sqrt(2.0 * abs(p["g"]) / p["a"])

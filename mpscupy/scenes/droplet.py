@@ -65,6 +65,10 @@ class Droplet(Scene):
             raise InputError("the drop holds no particle at this l0")
         return Initial(pos, np.zeros_like(pos), np.zeros(len(pos), dtype=np.int8))
 
+    def speed_bound(self, p: dict[str, Any]) -> float | None:
+        # capillary velocity scale sqrt(sigma / (rho R)), with a wide margin
+        return 100.0 * math.sqrt(p["sigma"] / (p["rho"] * p["R"])) if p["sigma"] > 0 else None
+
     def t_end(self, p: dict[str, Any]) -> float:
         return 3.0 * n2_period(p["dim"], max(p["sigma"], 1e-12), p["rho"], p["R"])
 

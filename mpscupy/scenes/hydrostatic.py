@@ -67,6 +67,9 @@ class Hydrostatic(Scene):
         pos, kind = combine(walls, fluid(water))
         return Initial(pos, np.zeros_like(pos), kind)
 
+    def speed_bound(self, p: dict[str, Any]) -> float | None:
+        return 10.0 * math.sqrt(2.0 * abs(p["g"]) * p["H"]) if p["g"] else None
+
     def t_end(self, p: dict[str, Any]) -> float:
         return 1.0
 

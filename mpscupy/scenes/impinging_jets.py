@@ -149,6 +149,10 @@ class ImpingingJets(Scene):
         x = np.concatenate(pos)
         return Initial(x, np.concatenate(vel), np.zeros(len(x), dtype=np.int8))
 
+    def speed_bound(self, p: dict[str, Any]) -> float | None:
+        # impact can redirect but not multiply the jet speed; 5 V leaves room for the transient
+        return 5.0 * p["velocity"]
+
     def t_end(self, p: dict[str, Any]) -> float:
         return PRESETS[p["preset"]][1]
 

@@ -1,0 +1,71 @@
+"""Stability guard: stiff and extreme cases finish with finite results or stop with one clear message."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mpscupy import Simulation, get_backend, make_case
+from mpscupy.errors import Diverged
+from mpscupy.io import read_snapshot
+from mpscupy.state import ParticleState
+
+
+def drop_state(backend, case, positions):
+    return ParticleState.from_host(backend, positions)
+
+
+def test_coincident_particles_stop_with_a_clear_message(tmp_path, backend):
+    case = make_case("droplet", R=1e-3, l0=1e-4)
+    init = case.build()
+    pos = np.concatenate([init.position, init.position[:5]])  # five exact duplicates
+    sim = Simulation(case, backend=backend, state=drop_state(backend, case, pos))
+    with pytest.raises(Diverged) as err:
+        sim.run(t_end=1e-3, out=tmp_path, progress=False)
+    msg = str(err.value)
+    assert "step 1" in msg and "piling up" in msg and "particle id" in msg and "\n" not in msg
+    info = json.loads((tmp_path / "run.json").read_text())
+    assert info["status"] == "diverged" and "piling up" in info["error"]
+    snap = read_snapshot(tmp_path)  # the initial snapshot survives, finite
+    assert snap["step"] == 0 and np.isfinite(snap["position"]).all()
+
+
+def test_far_too_large_time_step_is_caught(tmp_path, backend):
+    case = make_case("dam-break", l0=0.146 / 10, cfl=5.0)
+    sim = Simulation(case, backend=backend)
+    with pytest.raises(Diverged, match=r"speed .* exceeds the bound"):
+        sim.run(t_end=0.2, snapshot_every=0.01, out=tmp_path, progress=False)
+    assert json.loads((tmp_path / "run.json").read_text())["status"] == "diverged"
+    last = read_snapshot(tmp_path)
+    assert np.isfinite(last["velocity"]).all() and np.isfinite(last["pressure"]).all()
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7])
+def test_tiny_drops_stay_finite(backend, n):
+    case = make_case("droplet", R=1e-3, l0=1e-4)
+    pos = np.array([[k * 1e-4, 0.0] for k in range(n)])
+    sim = Simulation(case, backend=backend, state=drop_state(backend, case, pos))
+    sim.run(t_end=2e-4, progress=False)
+    h = sim.state.to_host()
+    assert np.isfinite(h["position"]).all() and np.isfinite(h["velocity"]).all()
+    # a line of particles at spacing l0 is held by the potential: nothing flies off
+    assert np.abs(h["position"]).max() < (n + 2) * 1e-4
+    if n == 1:
+        assert np.abs(h["velocity"]).max() == 0.0
+
+
+def test_failed_step_is_retried_then_stops_with_the_state_restored(backend):
+    # an unreachable speed bound fails every attempt: after max_retries retries with dt
+    # halved the run stops, and the state is the one before the step
+    case = make_case("dam-break", l0=0.146 / 10, speed_limit=1e-9, max_retries=2)
+    sim = Simulation(case, backend=backend)
+    with pytest.raises(Diverged, match="after 2 retries"):
+        sim.step()
+    assert sim.step_count == 0 and sim.time == 0.0
+    # the state was restored: the column is still at rest where it started
+    init = case.build()
+    fluid = init.kind == 0
+    np.testing.assert_allclose(
+        np.sort(backend.to_host(sim.state.position[sim.state.fluid])[:, 1]), np.sort(init.position[fluid, 1])
+    )
+    assert get_backend(backend).to_host(sim.state.velocity[: sim.state.n]).max() == 0.0
