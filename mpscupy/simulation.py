@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import platform
 import time as _time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -56,6 +57,7 @@ class Simulation:
             init = self.case.build()
             state = ParticleState.from_host(self.backend, init.position, init.velocity, init.kind)
         self.state = state
+        self._warn_dt_clamp()
         self.time = float(time)
         self.step_count = int(step)
         self.history: list[dict[str, Any]] = []
@@ -122,6 +124,19 @@ class Simulation:
         if self.writer is not None:
             self.writer.add_diagnostics(row)
         return report
+
+    def _warn_dt_clamp(self) -> None:
+        """A dt_max the user asked for above a stability limit is clamped: say so once."""
+        asked = self.case.overrides.get("dt_max")
+        if asked is None:
+            return
+        for name, lim in self.method.static_limits().items():
+            if float(self.params["dt_max"]) > lim:
+                warnings.warn(
+                    f"dt_max = {float(self.params['dt_max']):.3g} s exceeds the {name} limit {lim:.3g} s; "
+                    f"the time step is clamped to the limit",
+                    stacklevel=3,
+                )
 
     def _failure(self, report: StepReport) -> str | None:
         """Why a step must be undone, or None."""

@@ -86,18 +86,24 @@ class MPSMethod:
     def time_step(self, max_speed: float) -> tuple[float, str]:
         """dt = min(CFL, capillary, viscous, dt_max) and the name of the active limit."""
         p = self.params
-        limits = {"cfl": cfl_limit(float(p["cfl"]), self.l0, max_speed)}
+        limits = {"cfl": cfl_limit(float(p["cfl"]), self.l0, max_speed), **self.static_limits()}
+        if p.get("dt_max") is not None:
+            limits["dt_max"] = float(p["dt_max"])
+        return choose_dt(limits)
+
+    def static_limits(self) -> dict[str, float]:
+        """The limits that do not depend on the flow (capillary, viscous)."""
+        p = self.params
+        out = {}
         if any(s.name == "surface_tension" for s in self.explicit):
-            limits["capillary"] = capillary_limit(
+            out["capillary"] = capillary_limit(
                 self.rho, self.l0, float(p["sigma"]), float(p["capillary_safety"])
             )
         for s in self.explicit:
             lim = s.time_step_limit()
-            if lim is not None and s.name != "surface_tension":
-                limits[s.name] = lim
-        if p.get("dt_max") is not None:
-            limits["dt_max"] = float(p["dt_max"])
-        return choose_dt(limits)
+            if lim is not None:
+                out[s.name] = lim
+        return out
 
     # -- the step ------------------------------------------------------------------
     def advance(self, st: ParticleState, dt: float, time: float, dt_limit: str = "") -> StepReport:

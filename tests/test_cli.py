@@ -121,3 +121,60 @@ def test_scenes_lists_parameters(capsys):
     text = capsys.readouterr().out
     for needle in ("hydrostatic", "dam-break", "droplet", "l0", "re_lap", "beta"):
         assert needle in text
+
+
+def test_killed_run_keeps_its_snapshots_and_resumes(tmp_path):
+    """kill -9 a real run after its second snapshot: every finished snapshot stays readable and
+    `mpscupy resume` continues from the last one."""
+    import os
+    import signal
+    import time
+
+    from mpscupy.io import list_snapshots
+
+    out = tmp_path / "run"
+    args = [
+        sys.executable,
+        "-m",
+        "mpscupy",
+        "run",
+        "dam-break",
+        "--set",
+        "l0=0.0146",
+        "--t-end",
+        "5",
+        "--snapshot-every",
+        "0.005",
+        "--out",
+        str(out),
+        "--backend",
+        "numpy",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            try:
+                if len(list_snapshots(out)) >= 3:
+                    break
+            except Exception:
+                pass
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    snaps = list_snapshots(out)
+    assert len(snaps) >= 3
+    from mpscupy.io import read_snapshot
+
+    for name, _, _ in snaps:
+        s = read_snapshot(out, name.split("/")[1])
+        assert np.isfinite(s["position"]).all()
+    last_t = snaps[-1][1]
+    r = run_cli("resume", str(out), "--t-end", f"{last_t + 0.006}", "--no-progress", "--backend", "numpy")
+    assert r.returncode == 0, r.stderr
+    after = list_snapshots(out)
+    assert after[-1][1] >= last_t + 0.006 - 1e-9 and len(after) > len(snaps)
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "completed"

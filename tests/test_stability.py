@@ -69,3 +69,11 @@ def test_failed_step_is_retried_then_stops_with_the_state_restored(backend):
         np.sort(backend.to_host(sim.state.position[sim.state.fluid])[:, 1]), np.sort(init.position[fluid, 1])
     )
     assert get_backend(backend).to_host(sim.state.velocity[: sim.state.n]).max() == 0.0
+
+
+def test_dt_max_above_a_stability_limit_is_clamped_with_a_warning(backend):
+    case = make_case("droplet", R=1e-3, l0=1e-4, dt_max=1e-3)
+    with pytest.warns(UserWarning, match="exceeds the capillary limit"):
+        sim = Simulation(case, backend=backend)
+    rep = sim.step()
+    assert rep.dt_limit == "capillary" and rep.dt < 1e-4
