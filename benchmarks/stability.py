@@ -1,0 +1,97 @@
+"""Stiff and extreme cases (issue 9): each completes with finite, bounded results or stops with
+one clear message. Writes a table to RESULTS.md.
+
+    python benchmarks/stability.py [--backend numpy] [--results-md benchmarks/RESULTS.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import mpscupy  # noqa: E402
+from mpscupy import Simulation, get_backend, make_case  # noqa: E402
+from mpscupy.errors import MpsError  # noqa: E402
+from mpscupy.state import ParticleState  # noqa: E402
+
+
+def cases():
+    l0 = 1e-4
+    base = make_case("droplet", R=1e-3, l0=l0).build().position
+    yield "sigma x10, coarse drop (R = 5 l0)", make_case("droplet", R=1e-3, l0=2e-4, sigma=0.73), None, 2e-3
+    yield "sigma x100, coarse drop (R = 5 l0)", make_case("droplet", R=1e-3, l0=2e-4, sigma=7.3), None, 1e-3
+    yield "very viscous, nu = 1e-3 (dam break a/10)", make_case("dam-break", l0=0.0146, nu=1e-3), None, 0.1
+    yield "fast jet, V = 40 m/s (demo)", make_case("impinging-jets", velocity=40.0), None, 3e-5
+    yield "head-on jets, theta = 180 deg (demo)", make_case("impinging-jets", theta=180.0), None, 8e-5
+    yield (
+        "5 coincident particles in a drop",
+        make_case("droplet", R=1e-3, l0=l0),
+        np.concatenate([base, base[:5]]),
+        1e-3,
+    )
+    yield (
+        "overlapping pairs at 0.3 l0 in a drop",
+        make_case("droplet", R=1e-3, l0=l0),
+        np.concatenate([base, base[:20] + [0.3 * l0, 0.0]]),
+        1e-3,
+    )
+    yield "single isolated particle", make_case("droplet", R=1e-3, l0=l0), np.zeros((1, 2)), 1e-3
+    for k in (2, 3, 5, 7):
+        pts = np.array([[i * l0, 0.0] for i in range(k)])
+        yield f"drop of {k} particles in a row", make_case("droplet", R=1e-3, l0=l0), pts, 1e-3
+    yield (
+        "time step far too large (dam break, cfl = 5)",
+        make_case("dam-break", l0=0.0146, cfl=5.0),
+        None,
+        0.2,
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--backend", default="numpy")
+    ap.add_argument("--max-steps", type=int, default=400)
+    ap.add_argument("--results-md", default="benchmarks/RESULTS.md")
+    args = ap.parse_args()
+    bk = get_backend(args.backend)
+    rows = []
+    for name, case, pts, t_end in cases():
+        state = None if pts is None else ParticleState.from_host(bk, pts)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sim = Simulation(case, backend=bk, state=state, timing=False)
+        t0 = time.perf_counter()
+        try:
+            sim.run(t_end=t_end, progress=False, max_steps=args.max_steps)
+            h = sim.state.to_host()
+            finite = bool(np.isfinite(h["position"]).all() and np.isfinite(h["velocity"]).all())
+            vmax = max((r["max_speed"] for r in sim.history), default=0.0)
+            outcome = f"completed to t = {sim.time:.3g} s, finite = {finite}, max speed {vmax:.3g} m/s"
+        except MpsError as exc:
+            outcome = f"stopped: {exc}"
+        wall = time.perf_counter() - t0
+        rows.append((name, outcome, sim.step_count, wall))
+        print(f"{name:45s} {sim.step_count:5d} steps {wall:7.2f} s  {outcome}", flush=True)
+    with Path(args.results_md).open("a") as fh:
+        fh.write(
+            f"\n### Stiff and extreme cases (`benchmarks/stability.py`), {dt.date.today().isoformat()}, "
+            f"{bk.device_name}, backend {bk.name}\n\n"
+        )
+        fh.write(
+            f"mpscupy {mpscupy.__version__}, numpy {np.__version__}; at most {args.max_steps} steps each.\n\n"
+        )
+        fh.write("| case | outcome | steps | wall [s] |\n|---|---|---:|---:|\n")
+        for name, outcome, steps, wall in rows:
+            fh.write(f"| {name} | {outcome.replace('|', '/')} | {steps} | {wall:.2f} |\n")
+
+
+if __name__ == "__main__":
+    main()
