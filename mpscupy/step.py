@@ -209,7 +209,8 @@ class MPSMethod:
 
         # 7. pressure gradient on the fluid (eq. 5) and the correction (eq. 9-11)
         with timed(timings, "correction"):
-            pf0 = int(bk.to_host(pairs.indptr[nb]))
+            # the fluid rows start where they did unless the pairs were rebuilt at r*
+            pf0 = f0 if rebuilds == 1 else int(bk.to_host(pairs.indptr[nb]))
             gi = pairs.i[pf0:] - nb
             gj = pairs.j[pf0:]
             g_ok = (gj >= nd) & (r_star[pf0:] < self.re_n)

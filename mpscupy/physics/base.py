@@ -37,7 +37,7 @@ class Stage:
 
     name = "stage"
     enabled = True
-    #: the stage bounds the time step (e.g. capillary, viscous): limit(params) -> (dt, name)
+    #: True: an explicit acceleration (u* = u + dt a); False: a correction of u* after the move
     explicit = True
     #: for corrections: the largest pair distance the stage looks at
     reach = 0.0

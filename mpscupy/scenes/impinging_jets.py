@@ -212,15 +212,15 @@ class ImpingingJets(Scene):
                 st.append_fluid(jet["layer"] + phase * jet["e"], jet["vel"])
                 sim.scene_state["injected"] += int(jet["layer"].shape[0])
         sim.scene_state["inflow_phase"] = phase
-        # nozzle: the freshest layers keep the jet velocity (no pressure or tension acts there)
+        # nozzle: the freshest layers keep the jet velocity (no pressure or tension acts there);
+        # the distance test keeps the other jet and any backflow out of this nozzle's zone
         x = st.position[st.fluid]
-        u = st.velocity[st.fluid]
+        u = st.velocity[st.fluid]  # a view: written in place
         hold = p["nozzle_layers"] * l0
         for jet in sim._jets:
             s = (x - jet["nozzle"]) @ jet["e"]
-            near = (s < hold)[:, None] & (xp.abs(x - jet["nozzle"]).sum(axis=1) < 2 * p["d"] + hold)[:, None]
-            u[...] = xp.where(near, V * jet["e"], u)
-        st.velocity[st.fluid] = u
+            near = (s < hold) & (xp.abs(x - jet["nozzle"]).sum(axis=1) < 2 * p["d"] + hold)
+            u[...] = xp.where(near[:, None], V * jet["e"], u)
 
     def monitor(self, sim: Any) -> dict[str, float]:
         st = sim.scene_state
