@@ -20,11 +20,11 @@ python3 -c "import cupy, numpy, scipy; print('cupy', cupy.__version__, 'numpy', 
 STAGES=${STAGES:-tests,neighbors,steps,validate}
 t0=$(date +%s)
 if [[ $STAGES == *tests* ]]; then
-  timeout 180 python3 -m pytest -q --backend cupy --tb=line -p no:cacheprovider 2>&1 | tail -60 > "$OUT/pytest_cupy.log"
+  timeout ${TEST_TIMEOUT:-180} python3 -m pytest -q --backend cupy --tb=line --maxfail=15 -p no:cacheprovider 2>&1 | tail -60 > "$OUT/pytest_cupy.log"
   tail -3 "$OUT/pytest_cupy.log"; echo "tests done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *neighbors* ]]; then
-  timeout 100 python3 benchmarks/bench_neighbors.py --backends cupy,numpy --sizes 1e4,1e5,6e5,2e6 --numpy-max 1.1e5 \
+  timeout ${NB_TIMEOUT:-100} python3 benchmarks/bench_neighbors.py --backends ${NB_BACKENDS:-cupy,numpy} --sizes 1e4,1e5,6e5,2e6 --numpy-max 1.1e5 \
     --out "$OUT/neighbors.csv" --results-md "$OUT/RESULTS_part.md" 2>&1 | tee "$OUT/bench_neighbors.log"
   echo "neighbours done $(( $(date +%s) - t0 )) s"
 fi
