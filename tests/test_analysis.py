@@ -293,7 +293,8 @@ def test_metrics_on_the_backend_match_the_host_and_both_methods_agree(backend, s
         np.testing.assert_array_equal(ds.size_histogram.values, host.size_histogram.values)
         np.testing.assert_allclose(ds.smd.values, host.smd.values, rtol=1e-13)
         assert float(ds.breakup_length) == float(host.breakup_length)
-        assert float(ds.spray_angle) == pytest.approx(float(host.spray_angle), abs=1e-9)
+        # atan2 and the bin edges round differently on the GPU: 3e-7 deg was seen on an H100
+        assert float(ds.spray_angle) == pytest.approx(float(host.spray_angle), abs=1e-5)
 
 
 def test_bad_inputs_raise_input_error():

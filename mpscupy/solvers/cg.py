@@ -56,5 +56,12 @@ class LibraryCG(Solver):
         cg = backend.splinalg.cg
         # Copy x0: the caller's guess must survive, and not every version copies it.
         x0 = None if x0 is None else x0.copy()
+        # SciPy stops before iterating when the start already meets the tolerance, cupyx
+        # only after one iteration; checking here gives both backends the same answer
+        # (and a warm start that is already converged costs one SpMV, not a CG step).
+        if x0 is not None:
+            r0 = b - A @ x0
+            if float(backend.xp.sqrt(backend.xp.vdot(r0, r0)).real) <= rtol * bnorm:
+                return Outcome(x0, 0, True)
         x, info = cg(A, b, x0=x0, maxiter=maxiter, callback=callback, **tolerance_kwargs(cg, rtol))
         return Outcome(x, count, info == 0)

@@ -1,0 +1,278 @@
+"""Parameter sweeps on dask.distributed (mpscupy.sweep), on the CPU with real local clusters.
+
+The runs are the impinging-jets demo preset to t = 3e-5 s (about 15 steps of ~40 ms): far too
+short for droplets, so the spray metrics are mostly NaN; what is checked is the bookkeeping
+(coordinates, statuses, reference values, skip / resume / failure isolation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import logging
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from mpscupy.errors import InputError  # noqa: E402
+from mpscupy.io import list_snapshots, read_run_info  # noqa: E402
+from mpscupy.sweep import (  # noqa: E402
+    SWEEP_NC,
+    _gpu_spec_cluster,
+    add_sweep_parser,
+    case_name,
+    paper_cases,
+    parse_vary,
+    read_sweep,
+    run_sweep,
+    sweep_cases,
+)
+
+T_END, EVERY = 3e-5, 1e-5
+BASE = {"preset": "demo"}
+QUIET = logging.ERROR
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def local_cluster(n: int) -> distributed.LocalCluster:
+    """A small process cluster like the one run_sweep makes, for the tests that bring their own."""
+    return distributed.LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=QUIET
+    )
+
+
+# --------------------------------------------------------------------------- no cluster
+
+
+def test_parse_vary():
+    assert parse_vary(["theta=50,60", "velocity=12.75"]) == {"theta": [50, 60], "velocity": [12.75]}
+    assert parse_vary([" preset = demo,paper "]) == {"preset": ["demo", "paper"]}
+    assert parse_vary([]) == {}
+    for bad in (["theta"], ["=1,2"], ["theta="], ["theta=1,,2"], ["theta=60,60.0"], ["theta=1", "theta=2"]):
+        with pytest.raises(InputError):
+            parse_vary(bad)
+
+
+def test_paper_cases_are_the_six_distinct_ones():
+    pairs = [(c["theta"], c["velocity"]) for c in paper_cases()]
+    assert len(pairs) == 6 and len(set(pairs)) == 6
+    assert {t for t, v in pairs if v == 12.75} == {50, 60, 75, 90}
+    assert {v for t, v in pairs if t == 60} == {6.38, 9.37, 12.75}
+    names = [n for n, _ in sweep_cases({}, "paper")]
+    assert names[1] == "theta-60_velocity-12.75" and len(set(names)) == 6
+    # the paper cases cross with other varied parameters, but theta and velocity are theirs
+    assert len(sweep_cases({"d": [1e-3, 2e-3]}, "paper")) == 12
+    with pytest.raises(InputError):
+        sweep_cases({"theta": [60]}, "paper")
+
+
+def test_case_names_and_grid():
+    assert case_name({"theta": 60.0, "velocity": 12.75}) == "theta-60_velocity-12.75"
+    assert case_name({}) == "base"
+    grid = sweep_cases({"theta": [50, 60], "velocity": [6.38, 12.75]})
+    assert [n for n, _ in grid] == [
+        "theta-50_velocity-6.38",
+        "theta-50_velocity-12.75",
+        "theta-60_velocity-6.38",
+        "theta-60_velocity-12.75",
+    ]
+    with pytest.raises(InputError):
+        sweep_cases({"theta": []})
+
+
+def test_bad_input_fails_before_any_case(tmp_path):
+    with pytest.raises(InputError, match="unknown scene"):
+        run_sweep("no-such-scene", {}, {"theta": [60]}, tmp_path)
+    with pytest.raises(InputError, match="unknown parameter"):
+        run_sweep("impinging-jets", {}, {"bogus": [1]}, tmp_path)
+    with pytest.raises(InputError, match="both set and varied"):
+        run_sweep("impinging-jets", {"theta": 60}, {"theta": [60, 90]}, tmp_path)
+    with pytest.raises(InputError, match="unknown solver"):
+        run_sweep("impinging-jets", {}, {"theta": [60]}, tmp_path, solver="magic")
+    with pytest.raises(InputError, match="t_end"):
+        run_sweep("impinging-jets", {}, {"theta": [60]}, tmp_path, t_end=-1.0)
+
+
+# --------------------------------------------------------------------------- real clusters
+
+
+def test_two_case_sweep_then_rerun_skips(tmp_path):
+    out = tmp_path / "sweep"
+    ds = run_sweep(
+        "impinging-jets",
+        BASE,
+        {"theta": [60, 90]},
+        out,
+        t_end=T_END,
+        snapshot_every=EVERY,
+        backend="numpy",
+        n_workers=2,  # run_sweep's own LocalCluster of two processes, closed when it returns
+    )
+    assert dict(ds.sizes) == {"case": 2, "station": 2}
+    assert list(ds["case"].values) == ["theta-60", "theta-90"]
+    np.testing.assert_array_equal(ds["theta"].values, [60.0, 90.0])
+    np.testing.assert_array_equal(ds["velocity"].values, [12.75, 12.75])
+    assert ds["theta"].dims == ("case",) and "theta" not in ds.dims
+    assert list(ds["status"].values) == ["completed", "completed"]
+    assert list(ds["action"].values) == ["started", "started"]
+    assert all(str(e) == "" for e in ds["error"].values)
+    assert np.all(np.isfinite(ds["wall_time"].values)) and np.all(ds["wall_time"].values > 0)
+    assert np.all(ds["steps"].values > 0) and np.all(ds["time"].values >= T_END * (1 - 1e-9))
+    for var in ("breakup_length", "spray_angle"):
+        assert ds[var].dims == ("case",) and ds[f"{var}_sem"].dims == ("case",)
+    assert ds["smd"].dims == ("case", "station") and ds["smd_sem"].dims == ("case", "station")
+    # the paper's values sit on theta 60 / V 12.75 only; lengths in m (14.0 mm = 0.014 m)
+    np.testing.assert_allclose(ds["spray_angle_experiment"].values[0], 100.5)
+    np.testing.assert_allclose(ds["spray_angle_paper"].values[0], 99.98)
+    np.testing.assert_allclose(ds["breakup_length_experiment"].values[0], 0.014)
+    np.testing.assert_allclose(ds["breakup_length_paper"].values[0], 0.01235)
+    for var in ("spray_angle_experiment", "spray_angle_paper", "breakup_length_experiment"):
+        assert math.isnan(ds[var].values[1])
+    assert ds["breakup_length"].attrs["units"] == "m" and "0.014 m" in ds.attrs["units_note"]
+    for key in ("device", "version", "scene", "created"):
+        assert ds.attrs[key], key
+    assert ds.attrs["preset"] == "demo" and ds.attrs["l0"] == pytest.approx(1e-3 / 6)
+    on_disk = read_sweep(out)
+    assert list(on_disk["status"].values) == ["completed", "completed"]
+    np.testing.assert_array_equal(on_disk["theta"].values, [60.0, 90.0])
+    assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
+
+    steps = {n: read_run_info(out / n)["steps"] for n in ("theta-60", "theta-90")}
+    first_wall = ds["wall_time"].values.copy()
+    with local_cluster(2) as cluster:  # the same sweep on an existing cluster: nothing to do
+        again = run_sweep(
+            "impinging-jets",
+            BASE,
+            {"theta": [60, 90]},
+            out,
+            t_end=T_END,
+            snapshot_every=EVERY,
+            backend="numpy",
+            scheduler=cluster.scheduler_address,
+        )
+    assert list(again["action"].values) == ["skipped", "skipped"]
+    assert list(again["status"].values) == ["completed", "completed"]
+    np.testing.assert_array_equal(again["new_steps"].values, [0, 0])
+    assert {n: read_run_info(out / n)["steps"] for n in steps} == steps
+    np.testing.assert_array_equal(again["steps"].values, [steps["theta-60"], steps["theta-90"]])
+    assert np.all(again["wall_time"].values < first_wall)
+    np.testing.assert_array_equal(again["breakup_length"].values, ds["breakup_length"].values)
+
+    # the paper's figure script reads the same file (NaN metrics are simply not drawn)
+    pytest.importorskip("matplotlib")
+    spec = importlib.util.spec_from_file_location(
+        "make_figures", ROOT / "scripts" / "paper" / "make_figures.py"
+    )
+    make_figures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_figures)
+    pngs = make_figures.make_figures(out / SWEEP_NC)
+    assert [p.name[:5] for p in pngs] == ["fig07", "fig08", "fig09", "fig11", "fig12", "fig13"]
+    assert all(p.parent == out and p.stat().st_size > 0 for p in pngs)
+
+
+def test_interrupted_case_is_resumed(tmp_path):
+    from mpscupy import Simulation, make_case
+
+    out = tmp_path / "sweep"
+    case_dir = out / "theta-60"
+    # a run that stopped part way, as a killed worker or Ctrl-C leaves it
+    sim = Simulation(make_case("impinging-jets", {**BASE, "theta": 60}), backend="numpy")
+    sim.run(t_end=T_END, snapshot_every=EVERY, out=case_dir, max_steps=6, progress=False)
+    info = read_run_info(case_dir)
+    info["status"] = "interrupted"
+    (case_dir / "run.json").write_text(json.dumps(info))
+    before = list_snapshots(case_dir)
+    assert info["steps"] == 6 and info["time"] < T_END and len(before) >= 2
+    # a run killed before its first snapshot: nothing to resume from, so it starts over
+    empty = out / "theta-90"
+    empty.mkdir()
+    (empty / "run.json").write_text(json.dumps({**info, "status": "running", "parameters": {"theta": 1.0}}))
+
+    with local_cluster(2) as cluster:
+        ds = run_sweep(
+            "impinging-jets",
+            BASE,
+            {"theta": [60, 90]},
+            out,
+            t_end=T_END,
+            snapshot_every=EVERY,
+            backend="numpy",
+            scheduler=cluster.scheduler_address,
+        )
+    assert list(ds["action"].values) == ["resumed", "started"]
+    assert list(ds["status"].values) == ["completed", "completed"]
+    after = read_run_info(case_dir)
+    assert after["status"] == "completed" and after["time"] >= T_END * (1 - 1e-9)
+    assert after["steps"] > 6 and ds["new_steps"].values[0] == after["steps"] - 6
+    snaps = list_snapshots(case_dir)
+    assert snaps[: len(before)] == before and len(snaps) > len(before)  # appended, not restarted
+    restarted = read_run_info(empty)
+    assert restarted["parameters"]["theta"] == 90.0 and restarted["status"] == "completed"
+    assert list_snapshots(empty)[0][2] == 0  # from step 0
+
+
+def test_a_folder_with_another_run_is_left_alone(tmp_path):
+    from mpscupy import Simulation, make_case
+    from mpscupy.sweep import run_case
+
+    case_dir = tmp_path / "theta-90"
+    sim = Simulation(make_case("impinging-jets", {**BASE, "theta": 60}), backend="numpy")
+    sim.run(t_end=T_END, snapshot_every=EVERY, out=case_dir, max_steps=2, progress=False)
+    before = (case_dir / "particles.h5").read_bytes()
+    # run_case is a plain function: called here, in-process, without a cluster
+    res = run_case("impinging-jets", {**BASE, "theta": 90}, case_dir, T_END, EVERY, "numpy", "pcg-jacobi")
+    assert res["status"] == "failed" and "other parameters" in res["error"] and "theta" in res["error"]
+    assert (case_dir / "particles.h5").read_bytes() == before
+    json.dumps(res)  # plain values only: it travels from the worker to the client
+
+
+def test_failing_case_is_reported_and_the_other_completes(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    ap = argparse.ArgumentParser(prog="mpscupy")
+    add_sweep_parser(ap.add_subparsers(dest="command"))
+    args = ap.parse_args(
+        [
+            "sweep",
+            "impinging-jets",
+            "--vary",
+            "theta=60,200",  # theta must lie in (0, 180]: make_case raises InputError in the task
+            "--set",
+            "preset=demo",
+            "--t-end",
+            str(T_END),
+            "--snapshot-every",
+            str(EVERY),
+            "--backend",
+            "numpy",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+        ]
+    )
+    assert args.func(args) == 1  # one case failed
+    ds = read_sweep(out / SWEEP_NC)
+    assert list(ds["case"].values) == ["theta-60", "theta-200"]
+    assert list(ds["status"].values) == ["completed", "failed"]
+    assert "InputError" in str(ds["error"].values[1]) and "theta" in str(ds["error"].values[1])
+    np.testing.assert_array_equal(ds["theta"].values, [60.0, 200.0])
+    assert ds["steps"].values[0] > 0 and ds["steps"].values[1] == -1
+    assert read_run_info(out / "theta-60")["status"] == "completed"
+    printed = capsys.readouterr().out
+    assert "theta-200" in printed and "failed" in printed
+
+
+def test_gpu_cluster_without_dask_cuda_pins_one_device_per_worker():
+    # the fallback for GPU machines without dask-cuda: each worker sees its own GPU first
+    with _gpu_spec_cluster(["0", "1"], QUIET) as cluster, distributed.Client(cluster) as client:
+        # a lambda, not os.environ.get: that bound method would carry the client's environ along
+        seen = client.run(lambda: os.environ.get("CUDA_VISIBLE_DEVICES"))
+        threads = client.nthreads()
+    assert sorted(seen.values()) == ["0,1", "1,0"]
+    assert set(threads.values()) == {1}
