@@ -32,6 +32,11 @@ def run_cli(*args):
         (["run", "dam-break", "--t-end", "-1"], "--t-end must be positive"),
         (["run", "dam-break", "--config", "/nonexistent/x.toml"], "cannot read config"),
         (["frobnicate"], "invalid choice"),
+        (["run", "impinging-jets", "--set", "theta=0"], "'theta' must lie in (0, 180]"),
+        (["run", "impinging-jets", "--set", "theta=190"], "'theta' must lie in (0, 180]"),
+        (["run", "impinging-jets", "--set", "d=-1e-3"], "'d' must be positive"),
+        (["run", "impinging-jets", "--set", "dim=2"], "dim must be 3"),
+        (["run", "droplet", "--set", "shape=triangle"], "'shape' must be one of"),
     ],
 )
 def test_bad_input_is_one_line(args, needle, tmp_path):
@@ -178,3 +183,39 @@ def test_killed_run_keeps_its_snapshots_and_resumes(tmp_path):
     assert after[-1][1] >= last_t + 0.006 - 1e-9 and len(after) > len(snaps)
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "completed"
+
+
+@pytest.mark.parametrize("command", ["resume", "analyze", "render"])
+def test_corrupt_or_missing_run_is_one_line(tmp_path, command):
+    out = tmp_path / "run"
+    assert (
+        main(
+            [
+                "run",
+                "dam-break",
+                "--set",
+                "l0=0.0146",
+                "--t-end",
+                "0.01",
+                "--snapshot-every",
+                "0.005",
+                "--out",
+                str(out),
+                "--backend",
+                "numpy",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    h5 = out / "particles.h5"
+    size = h5.stat().st_size
+    with open(h5, "r+b") as fh:
+        fh.truncate(size // 2)
+    for target in (out, tmp_path / "missing"):
+        r = run_cli(command, str(target))
+        assert r.returncode == 2, r.stderr
+        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and lines[0].startswith("mpscupy: error:") and "Traceback" not in r.stderr
+    # the damaged run's other files are untouched
+    assert json.loads((out / "run.json").read_text())["status"] == "completed"
