@@ -162,6 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="first snapshot time to include (default: the last half of the snapshots)",
     )
     an.set_defaults(func=_cmd_analyze)
+    from mpscupy.sweep import add_sweep_parser
+
+    add_sweep_parser(sub)
     s = sub.add_parser("scenes", help="list scenes with their parameters and defaults")
     s.set_defaults(func=_cmd_scenes)
     return ap
