@@ -115,6 +115,13 @@ NUMERICS = {
         "p_hat of eq. 5: 'min' = min(p_i, min_j p_j) (Koshizuka & Oka 1996) or 'eq5' (p_i, as written)",
         choices=("min", "eq5"),
     ),
+    "gradient_correction": Param(
+        "gradient_correction",
+        False,
+        bool,
+        "apply the first-order corrective matrix to the pressure gradient (exact for linear fields "
+        "at the free surface too; Khayyer & Gotoh 2011)",
+    ),
     "clamp_negative_pressure": Param(
         "clamp_negative_pressure", True, bool, "set negative pressures to zero after the solve"
     ),

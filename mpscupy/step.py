@@ -227,8 +227,11 @@ class MPSMethod:
                 p_hat = bk.segment_min(gi, p_nb, st.n_fluid, p_fluid)
                 pair_p = p_all[gj] - p_hat[gi]
             # r is capped as in w: coincident particles (dx = 0) get no force, never inf/NaN
-            coef = pair_p * gw / xp.maximum(r_star[pf0:] ** 2, (R_MIN * l0) ** 2)
+            r2g = xp.maximum(r_star[pf0:] ** 2, (R_MIN * l0) ** 2)
+            coef = pair_p * gw / r2g
             grad = (d / self.n0) * bk.segment_sum(gi, dx_star[pf0:] * coef[:, None], st.n_fluid)
+            if self.params.get("gradient_correction", False):
+                grad = corrected(bk, grad, gi, dx_star[pf0:], gw / r2g, st.n_fluid, d, self.n0)
             du = -(dt / self.rho) * grad
             st.velocity[fl] = u_star[fl] + du
             st.position[fl] = x_star[fl] + dt * du
@@ -264,6 +267,23 @@ class MPSMethod:
             min_distance_id=int(id_min) if id_min == id_min else -1,
             neighbor_rebuilds=rebuilds,
         )
+
+
+def corrected(bk: Backend, grad: Any, i: Any, dx: Any, w_r2: Any, n: int, d: int, n0: float) -> Any:
+    """First-order corrected gradient: C_i^-1 applied to the eq. 5 sum (Khayyer & Gotoh 2011).
+
+    C_i = (d/n0) sum_j w dx dx^T / r^2 is the identity on a full lattice, so this leaves eq. 5
+    unchanged there, and restores exactness for linear fields where the neighbourhood is cut off
+    (free surface). Rows whose C_i is near singular (too few neighbours) keep eq. 5.
+    """
+    xp = bk.xp
+    outer = (dx[:, :, None] * dx[:, None, :]).reshape(-1, d * d) * w_r2[:, None]
+    C = (d / n0) * bk.segment_sum(i, outer, n).reshape(n, d, d)
+    det = xp.linalg.det(C)
+    ok = det > 0.1**d  # C ~ I on a lattice; a cut-off half-space still has det ~ 0.5^(d-1)
+    eye = xp.broadcast_to(xp.eye(d, dtype=C.dtype), C.shape)
+    Cinv = xp.linalg.inv(xp.where(ok[:, None, None], C, eye))
+    return xp.where(ok[:, None], (Cinv @ grad[:, :, None])[:, :, 0], grad)
 
 
 def _norm(xp: Any, dx: Any) -> Any:

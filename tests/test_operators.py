@@ -96,3 +96,22 @@ def test_laplacian_vector_field(backend):
     lap = backend.to_host(laplacian(backend, u, p.i, p.j, w, n0, lam, 2))
     c = int(np.argmin(np.linalg.norm(x, axis=1)))
     np.testing.assert_allclose(lap[c], [4.0, 12.0], atol=1e-10)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_corrected_gradient_is_exact_at_a_cut_surface(backend, dim):
+    # a lattice half-space: eq. 5 underestimates the gradient at the surface layer,
+    # the corrective matrix restores it exactly
+    from mpscupy.step import corrected
+
+    g = lattice(dim, 4)
+    g = g[g[:, -1] <= 0]
+    n0, _ = lattice_constants(dim, 2.1)
+    p, xd, dx, r, w = setup(backend, g, 2.1)
+    a = np.array([0.5, -1.0, 2.0][:dim])
+    phi = backend.asarray(g @ a)
+    raw = gradient(backend, phi, p.i, p.j, dx, r, w, n0, dim)
+    fixed = backend.to_host(corrected(backend, raw, p.i, dx, w / (r * r), len(g), dim, n0))
+    top = (np.abs(g[:, -1]) < 1e-12) & (np.abs(g[:, :-1]).max(axis=1) < 2)
+    assert np.abs(backend.to_host(raw)[top] - a).max() > 0.1  # eq. 5 is off at the surface
+    np.testing.assert_allclose(fixed[top], np.broadcast_to(a, fixed[top].shape), atol=1e-10)

@@ -28,12 +28,14 @@ def main() -> None:
     ap.add_argument("--layers", type=int, default=40)
     ap.add_argument("--l0", type=float, default=0.01)
     ap.add_argument("--t-end", type=float, default=2.0)
+    ap.add_argument("--set", action="append", default=[], help="extra KEY=VALUE parameters")
     ap.add_argument("--out", default="scripts/validation/results")
     args = ap.parse_args()
     l0 = args.l0
     H = args.layers * l0
     width = (20 if args.dim == 2 else 10) * l0
-    case = make_case("hydrostatic", dim=args.dim, l0=l0, H=H, width=width)
+    extra = dict(kv.split("=", 1) for kv in args.set)
+    case = make_case("hydrostatic", dim=args.dim, l0=l0, H=H, width=width, **extra)
     sim = Simulation(case, backend=args.backend, solver=args.solver, timing=False)
     bk = sim.backend
     # particles are binned by their current height into layers of thickness l0 (they
@@ -88,7 +90,7 @@ def main() -> None:
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    tag = f"hydrostatic_{args.dim}d_{args.layers}_{bk.name}"
+    tag = f"hydrostatic_{args.dim}d_{args.layers}_{bk.name}" + "".join(f"_{k}-{v}" for k, v in extra.items())
     (out / f"{tag}.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps({k: v for k, v in summary.items() if not k.startswith("layer_")}, indent=1))
     try:
