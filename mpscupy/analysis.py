@@ -42,6 +42,7 @@ import numpy as np
 from mpscupy.backends import Backend, get_backend
 from mpscupy.errors import InputError
 from mpscupy.neighbors import find_pairs
+from mpscupy.params import positive_number
 
 if TYPE_CHECKING:  # xarray is slow to import; only the functions that build datasets need it
     import os
@@ -198,14 +199,7 @@ def _default_size_edges(l0: float) -> np.ndarray:
 # --------------------------------------------------------------------------- one snapshot
 
 
-def _check_positive(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{name} must be a positive finite number, got {value!r}")
-    return v
+_check_positive = positive_number
 
 
 def spray_metrics(

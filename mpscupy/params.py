@@ -76,6 +76,17 @@ class Param:
         return out
 
 
+def positive_number(label: str, value: Any) -> float:
+    """``value`` as a positive finite float, or an InputError naming ``label``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{label} must be a number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise InputError(f"{label} must be a positive finite number, got {value!r}")
+    return v
+
+
 def positive(v: Any) -> str | None:
     return None if v > 0 else "must be positive"
 

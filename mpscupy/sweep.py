@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mpscupy.errors import Diverged, InputError, MpsError
+from mpscupy.params import positive_number
 
 if TYPE_CHECKING:  # xarray and distributed are imported lazily (slow imports, optional dependency)
     import xarray
@@ -788,15 +789,7 @@ def _combine(
 
 
 def _check_positive(label: str, value: float | None) -> float | None:
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{label} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{label} must be positive, got {value!r}")
-    return v
+    return None if value is None else positive_number(label, value)
 
 
 def run_sweep(
