@@ -469,7 +469,7 @@ def analyze_run(
     """
     import xarray as xr
 
-    from mpscupy.io import SPRAY_NC, _atomic_write, list_snapshots, read_run_info, read_snapshot
+    from mpscupy.io import SPRAY_NC, list_snapshots, read_run_info, read_snapshot, write_netcdf
 
     out = Path(out_dir)
     if not out.is_dir():
@@ -539,15 +539,7 @@ def analyze_run(
         if params.get(key) is not None:
             ds.attrs[key] = _attr_value(params[key])
 
-    target = out / SPRAY_NC
-
-    def write(tmp: Path) -> None:
-        ds.to_netcdf(tmp, engine="h5netcdf")
-
-    try:
-        _atomic_write(target, write)
-    except OSError as exc:
-        raise InputError(f"cannot write {target}: {exc.strerror or exc}") from exc
+    write_netcdf(ds, out / SPRAY_NC)
     return ds
 
 

@@ -576,15 +576,7 @@ class RunWriter:
 
     def flush_diagnostics(self) -> None:
         """Write diagnostics.nc atomically from every row so far (including rows loaded on append)."""
-        ds = self.diagnostics_dataset()
-
-        def write(tmp: Path) -> None:
-            ds.to_netcdf(tmp, engine="h5netcdf")
-
-        try:
-            _atomic_write(self.diagnostics_path, write)
-        except OSError as exc:
-            raise InputError(f"cannot write {self.diagnostics_path}: {exc}") from exc
+        write_netcdf(self.diagnostics_dataset(), self.diagnostics_path)
 
     def close(self) -> None:
         """Flush the diagnostics (the other files are complete after every write)."""
@@ -643,6 +635,22 @@ def read_snapshot(path: str | os.PathLike[str], which: int | str = -1) -> dict[s
         if missing:
             raise InputError(f"snapshot {name} in {h5} lacks {', '.join(missing)}")
         return out
+
+
+def write_netcdf(ds: xarray.Dataset, target: str | os.PathLike[str]) -> None:
+    """Write ``ds`` to ``target`` (h5netcdf) atomically: a kill never leaves half a file.
+
+    Serves diagnostics.nc, spray.nc and sweep.nc; a failure is an InputError naming the file.
+    """
+    target = Path(target)
+
+    def write(tmp: Path) -> None:
+        ds.to_netcdf(tmp, engine="h5netcdf")
+
+    try:
+        _atomic_write(target, write)
+    except OSError as exc:
+        raise InputError(f"cannot write {target}: {exc.strerror or exc}") from exc
 
 
 def read_diagnostics(path: str | os.PathLike[str]) -> xarray.Dataset:

@@ -319,6 +319,23 @@ def _analyze(case_dir: Path, backend: str | None, from_time: float | None) -> di
     return out
 
 
+def _failed_result(case_dir: Path, error: str | None) -> dict[str, Any]:
+    """The result of a case that has not (yet) completed: what run_case starts from and what
+    the client records when a task itself died."""
+    return {
+        "case": case_dir.name,
+        "dir": str(case_dir),
+        "status": "failed",
+        "error": error,
+        "action": "none",
+        "wall_time": math.nan,
+        "steps": -1,
+        "new_steps": 0,
+        "info": {},
+        "metrics": None,
+    }
+
+
 def run_case(
     scene: str,
     params: Mapping[str, Any],
@@ -355,18 +372,7 @@ def run_case(
 
     t0 = _time.perf_counter()
     path = Path(case_dir)
-    result: dict[str, Any] = {
-        "case": path.name,
-        "dir": str(path),
-        "status": "failed",
-        "error": None,
-        "action": "none",
-        "wall_time": math.nan,
-        "steps": -1,
-        "new_steps": 0,
-        "info": {},
-        "metrics": None,
-    }
+    result = _failed_result(path, None)
     sim = None
     steps_before = 0
     try:
@@ -835,7 +841,7 @@ def run_sweep(
     as JSON. Bad input (unknown scene, parameter, solver or backend, an unwritable
     folder) is an InputError raised before any case starts.
     """
-    from mpscupy.io import _atomic_write, _to_builtin
+    from mpscupy.io import _to_builtin, write_netcdf
     from mpscupy.scenes import get_scene
     from mpscupy.solvers import available_solvers
 
@@ -907,18 +913,7 @@ def run_sweep(
             try:
                 res = fut.result()
             except Exception as exc:  # the worker died (KilledWorker), the task was cancelled, ...
-                res = {
-                    "case": name,
-                    "dir": str(out / name),
-                    "status": "failed",
-                    "error": f"{type(exc).__name__}: {exc}",
-                    "action": "none",
-                    "wall_time": math.nan,
-                    "steps": -1,
-                    "new_steps": 0,
-                    "info": {},
-                    "metrics": None,
-                }
+                res = _failed_result(out / name, f"{type(exc).__name__}: {exc}")
             results[name] = res
             if on_result is not None:
                 on_result(res)
@@ -935,15 +930,7 @@ def run_sweep(
         "vary": json.dumps(_to_builtin(vary)),
     }
     ds = _combine(scene, base, case_list, results, options)
-    target = out / SWEEP_NC
-
-    def write(tmp: Path) -> None:
-        ds.to_netcdf(tmp, engine="h5netcdf")
-
-    try:
-        _atomic_write(target, write)
-    except OSError as exc:
-        raise InputError(f"cannot write {target}: {exc.strerror or exc}") from exc
+    write_netcdf(ds, out / SWEEP_NC)
     return ds
 
 
