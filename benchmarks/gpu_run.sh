@@ -41,6 +41,7 @@ if [[ $STAGES == *kernels* ]]; then
   tail -3 "$OUT/pytest_kernels.log"
   if [[ $krc -ne 0 ]]; then
     JETS_SET="${JETS_SET:-} --set fast_kernels=false"
+    STUDY_ARGS="${STUDY_ARGS:-} --set fast_kernels=false"
     echo "KERNEL TESTS FAILED OR UNFINISHED (rc $krc): jets run without fused kernels"
   fi
   echo "kernel tests done $(( $(date +%s) - t0 )) s"
@@ -75,6 +76,10 @@ if [[ $STAGES == *study* ]]; then
   if [[ -d .carry_study ]]; then mkdir -p "$OUT/study" && cp -rp .carry_study/. "$OUT/study/"; fi
   timeout -s INT ${STUDY_TIMEOUT:-480} python3 scripts/paper/run_study.py --backend ${STUDY_BACKEND:-cupy} --out "$OUT/study" \
     --results "$OUT/study_results" ${STUDY_ARGS:-} 2>&1 | tail -40 | tee "$OUT/study.log"
+  # a picture of each case that has snapshots here (the last one), for the README
+  for d in "$OUT"/study/theta-*; do
+    [[ -f $d/particles.h5 ]] && timeout 60 python3 -m mpscupy render "$d" 2>&1 | tail -1
+  done
   echo "study done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *validate* ]]; then

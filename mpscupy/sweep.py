@@ -808,6 +808,34 @@ def _combine(
     return xr.Dataset(data_vars, coords=coords, attrs=ds_attrs)
 
 
+def _case_times(
+    scene: Any,
+    base: Mapping[str, Any],
+    values: Mapping[str, Any],
+    t_end: float | None,
+    snapshot_every: float | None,
+    from_time: float | None,
+    scale_time: float | None,
+) -> tuple[float | None, float | None, float | None]:
+    """One case's (t_end, snapshot_every, from_time): as given, or scaled by V_ref / V (``scale_time``).
+
+    With scaling, a missing t_end or snapshot interval is the scene's default for the case; a
+    case whose parameters do not resolve keeps the given times (its task reports the error).
+    """
+    if scale_time is None:
+        return t_end, snapshot_every, from_time
+    from mpscupy.scenes import make_case
+
+    try:
+        case = make_case(scene.name, {**base, **values})
+    except MpsError:
+        return t_end, snapshot_every, from_time
+    factor = scale_time / float(case.params["velocity"])
+    te = float(case.scene.t_end(case.params)) if t_end is None else t_end
+    se = float(case.scene.snapshot_every(case.params)) if snapshot_every is None else snapshot_every
+    return te * factor, se * factor, None if from_time is None else from_time * factor
+
+
 def _check_positive(label: str, value: float | None) -> float | None:
     return None if value is None else positive_number(label, value)
 
@@ -826,6 +854,7 @@ def run_sweep(
     n_workers: int | None = None,
     cases: str = "product",
     from_time: float | None = None,
+    scale_time: float | None = None,
     on_result: Callable[[dict[str, Any]], None] | None = None,
     silence_logs: int = logging.ERROR,
 ) -> xarray.Dataset:
@@ -841,6 +870,12 @@ def run_sweep(
     installed, one pinned worker process per GPU without it, else ``n_workers`` (default
     min(4, CPUs, cases)) single-threaded processes. ``on_result`` is called with each
     task's result dict as it finishes.
+
+    ``scale_time`` (a speed V_ref in m/s, for scenes with a ``velocity`` parameter): ``t_end``,
+    ``snapshot_every`` and ``from_time`` (or the scene's defaults) are those of jets at V_ref,
+    and each case's are multiplied by V_ref / V, so that slower jets run as many flow-through
+    times d / V (and, with a Courant-limited step, about as many steps) as faster ones; without
+    it a slow case would be cut off before its spray reaches the far station.
 
     Returns, and writes atomically to ``OUT/sweep.nc`` (h5netcdf), a Dataset with
     dimension ``case`` (coordinate: the case names) and coordinates ``theta``,
@@ -881,6 +916,9 @@ def run_sweep(
         raise InputError(f"parameter(s) {', '.join(both)} are both set and varied; give each one way only")
     t_end = _check_positive("t_end", t_end)
     snapshot_every = _check_positive("snapshot_every", snapshot_every)
+    scale_time = _check_positive("scale_time", scale_time)
+    if scale_time is not None and "velocity" not in table:
+        raise InputError(f"scale_time needs a scene with a velocity parameter; {scene!r} has none")
     if from_time is not None:
         if not (math.isfinite(_as_float(from_time)) and _as_float(from_time) >= 0):
             raise InputError(f"from_time must be a time >= 0, got {from_time!r}")
@@ -906,17 +944,18 @@ def run_sweep(
         futures = []
         name_of: dict[str, str] = {}
         for name, values in case_list:
+            times = _case_times(sc, base, values, t_end, snapshot_every, from_time, scale_time)
             fut = client.submit(
                 run_case,
                 scene,
                 {**base, **values},
                 # absolute: a worker's working directory need not be the client's
                 str((out / name).resolve()),
-                t_end,
-                snapshot_every,
+                times[0],
+                times[1],
                 backend,
                 solver,
-                from_time=from_time,
+                from_time=times[2],
                 key=f"mpscupy-case-{name}-{uuid.uuid4().hex[:8]}",
                 pure=False,
             )
@@ -939,6 +978,7 @@ def run_sweep(
         "t_end": math.nan if t_end is None else t_end,
         "snapshot_every": math.nan if snapshot_every is None else snapshot_every,
         "from_time": math.nan if from_time is None else float(from_time),
+        "scale_time": math.nan if scale_time is None else float(scale_time),
         "scheduler": scheduler or "local",
         "base": json.dumps(_to_builtin(base), sort_keys=True),
         "vary": json.dumps(_to_builtin(vary)),
@@ -1034,6 +1074,7 @@ def sweep_main(args: argparse.Namespace) -> int:
         n_workers=args.workers,
         cases=cases,
         from_time=args.from_time,
+        scale_time=args.scale_time,
         on_result=report,
     )
     print(format_table(ds))
@@ -1100,6 +1141,13 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="first snapshot time the analysis includes (default: the later half of the snapshots)",
+    )
+    sw.add_argument(
+        "--scale-time",
+        type=float,
+        default=None,
+        metavar="V_REF",
+        help="times are for jets at V_REF m/s; each case's are scaled by V_REF / velocity",
     )
     sw.add_argument("--out", default=None, help="sweep folder (default runs/sweep-SCENE)")
     sw.set_defaults(func=sweep_main)

@@ -24,6 +24,7 @@ from mpscupy.errors import InputError  # noqa: E402
 from mpscupy.io import list_snapshots, read_run_info  # noqa: E402
 from mpscupy.sweep import (  # noqa: E402
     SWEEP_NC,
+    _case_times,
     _gpu_spec_cluster,
     add_sweep_parser,
     case_name,
@@ -85,6 +86,20 @@ def test_case_names_and_grid():
     ]
     with pytest.raises(InputError):
         sweep_cases({"theta": []})
+
+
+def test_scale_time_gives_slow_jets_the_same_flow_through_times():
+    from mpscupy.scenes import get_scene, make_case
+
+    sc = get_scene("impinging-jets")
+    assert _case_times(sc, BASE, {"velocity": 6.375}, 3e-3, 1e-4, 1e-3, None) == (3e-3, 1e-4, 1e-3)
+    te, se, ft = _case_times(sc, BASE, {"velocity": 6.375}, 3e-3, 1e-4, 1e-3, 12.75)
+    assert (te, se, ft) == pytest.approx((6e-3, 2e-4, 2e-3), rel=1e-12)
+    # without given times: the scene's defaults for the case, scaled the same way
+    case = make_case("impinging-jets", {**BASE, "velocity": 25.5})
+    te, se, ft = _case_times(sc, BASE, {"velocity": 25.5}, None, None, None, 12.75)
+    assert te == pytest.approx(0.5 * case.scene.t_end(case.params))
+    assert se == pytest.approx(0.5 * case.scene.snapshot_every(case.params)) and ft is None
 
 
 def test_bad_input_fails_before_any_case(tmp_path):

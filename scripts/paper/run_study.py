@@ -84,6 +84,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=None, help="physical end time [s] (default: the preset's)")
     ap.add_argument("--snapshot-every", type=float, default=None, help="snapshot interval [s]")
     ap.add_argument("--from", dest="from_time", type=float, default=None, help="first analysed snapshot time")
+    ap.add_argument(
+        "--scale-time",
+        type=lambda t: None if t.lower() == "none" else float(t),
+        default=12.75,
+        metavar="V_REF",
+        help="--t-end, --snapshot-every and --from are for jets at V_REF m/s and scale with V_REF / V "
+        "for the other velocities (default 12.75; none: the same times for every case)",
+    )
     ap.add_argument("--backend", default="auto", choices=["numpy", "cupy", "auto"])
     ap.add_argument("--solver", default="pcg-jacobi")
     ap.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler")
@@ -106,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             t_end=args.t_end,
             snapshot_every=args.snapshot_every,
             from_time=args.from_time,
+            scale_time=args.scale_time,
             backend=args.backend,
             solver=args.solver,
             scheduler=args.scheduler,
