@@ -104,11 +104,13 @@ if [[ $STAGES == *dam3d* ]]; then
 fi
 if [[ $STAGES == *compare* ]]; then
   # the code in $COMPARE_DIR (a copy of another commit's tree) against this one on the same
-  # machine: its kernel tests, then the same step benchmark from both trees
-  ( cd "$COMPARE_DIR" && timeout ${KTEST_TIMEOUT:-150} python3 -m pytest -q -x --backend cupy --tb=short \
-      -p no:cacheprovider tests/test_kernels.py tests/test_neighbors.py tests/test_solvers.py tests/test_step.py \
-      2>&1 | tail -30 ) > "$OUT/pytest_compare.log"
-  tail -3 "$OUT/pytest_compare.log"; echo "compare tests done $(( $(date +%s) - t0 )) s"
+  # machine: its kernel tests (CMP_TESTS=0 skips them), then the same step benchmark from both trees
+  if [[ ${CMP_TESTS:-1} != 0 ]]; then
+    ( cd "$COMPARE_DIR" && timeout ${KTEST_TIMEOUT:-150} python3 -m pytest -q -x --backend cupy --tb=short \
+        -p no:cacheprovider tests/test_kernels.py tests/test_neighbors.py tests/test_solvers.py tests/test_step.py \
+        2>&1 | tail -30 ) > "$OUT/pytest_compare.log"
+    tail -3 "$OUT/pytest_compare.log"; echo "compare tests done $(( $(date +%s) - t0 )) s"
+  fi
   for tree in . "$COMPARE_DIR"; do
     ( cd "$tree" && PYTHONPATH=/tmp/site:$PWD timeout ${CMP_TIMEOUT:-100} python3 benchmarks/bench_step.py ${CMP_ARGS} \
         --label "$(cat .label 2>/dev/null || echo base)" --out "$OUT/step_time.csv" --results-md "$OUT/RESULTS_part.md" \
