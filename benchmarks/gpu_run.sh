@@ -41,7 +41,12 @@ if [[ $STAGES == *kernels* ]]; then
   tail -3 "$OUT/pytest_kernels.log"
   if [[ $krc -ne 0 ]]; then
     JETS_SET="${JETS_SET:-} --set fast_kernels=false"
-    STUDY_ARGS="${STUDY_ARGS:-} --set fast_kernels=false"
+    if [[ -n ${FALLBACK_DIR:-} ]]; then
+      # a known-good tree (carried) runs the study instead, with its fused kernels
+      STUDY_DIR=$FALLBACK_DIR; echo "study runs from $FALLBACK_DIR"
+    else
+      STUDY_ARGS="${STUDY_ARGS:-} --set fast_kernels=false"
+    fi
     echo "KERNEL TESTS FAILED OR UNFINISHED (rc $krc): jets run without fused kernels"
   fi
   echo "kernel tests done $(( $(date +%s) - t0 )) s"
@@ -74,8 +79,9 @@ if [[ $STAGES == *study* ]]; then
   # The tarball brings the study folder back without its particles.h5 files; carried again as
   # .carry_study (git-ignored), its completed cases are skipped on their run.json + spray.nc
   if [[ -d .carry_study ]]; then mkdir -p "$OUT/study" && cp -rp .carry_study/. "$OUT/study/"; fi
-  timeout -s INT ${STUDY_TIMEOUT:-480} python3 scripts/paper/run_study.py --backend ${STUDY_BACKEND:-cupy} --out "$OUT/study" \
-    --results "$OUT/study_results" ${STUDY_ARGS:-} 2>&1 | tail -40 | tee "$OUT/study.log"
+  ( cd "${STUDY_DIR:-.}" && PYTHONPATH=/tmp/site:$PWD timeout -s INT ${STUDY_TIMEOUT:-480} python3 scripts/paper/run_study.py \
+      --backend ${STUDY_BACKEND:-cupy} --out "$OUT/study" --results "$OUT/study_results" ${STUDY_ARGS:-} 2>&1 \
+      | tail -40 | tee "$OUT/study.log" )
   # a picture of each case that has snapshots here (the last one), for the README
   for d in "$OUT"/study/theta-*; do
     [[ -f $d/particles.h5 ]] && timeout 60 python3 -m mpscupy render "$d" 2>&1 | tail -1
