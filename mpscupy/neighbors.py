@@ -132,6 +132,13 @@ def find_pairs(
         key += cell[:, k] * strides[k]
     order = xp.argsort(key, kind="stable") if bk.name == "numpy" else xp.argsort(key)
     sorted_keys = key[order]
+    cell_pairs = getattr(bk, "cell_pairs", None) if method == "auto" else None
+    if cell_pairs is not None:
+        # compiled expansion (a warp per particle, count then fill, the row bounds found in
+        # the kernel); the same pairs in the same order as the chunked xp code below, which
+        # the tests check
+        i, j, r, indptr = cell_pairs(x, order, sorted_keys, strides, float(radius))
+        return Pairs(i, j, r, indptr, n, radius, bk)
 
     # One row of three x-adjacent cells per (dy, dz) offset: keys [k-1, k+1].
     rows = list(itertools.product((-1, 0, 1), repeat=dim - 1))
@@ -142,12 +149,6 @@ def find_pairs(
         shift = sum(o * s for o, s in zip(off, strides[1:]))
         starts[:, c] = xp.searchsorted(sorted_keys, key + (shift - 1), side="left")
         ends[:, c] = xp.searchsorted(sorted_keys, key + (shift + 1), side="right")
-    expand = getattr(bk, "expand_pairs", None) if method == "auto" else None
-    if expand is not None:
-        # compiled expansion (one thread per particle, count then fill); same pairs in
-        # the same order as the chunked xp code below, which the tests check
-        i, j, r, *ptr = expand(x, order, starts, ends, float(radius))
-        return Pairs(i, j, r, ptr[0] if ptr else _indptr(bk, i, n), n, radius, bk)
     counts = ends - starts
     per_particle = counts.sum(axis=1)
     cum = xp.cumsum(per_particle)

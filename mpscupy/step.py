@@ -135,7 +135,8 @@ class MPSMethod:
         with timed(timings, "neighbors"):
             pairs = find_pairs(x, self.re_max + self.skin, bk)
             f0 = int(bk.to_host(pairs.indptr[nb]))  # fluid rows are the tail of the pair list
-            fi = pairs.i[f0:] - nb
+            # (a copy of the pair-sized row index only where there are boundary rows to skip)
+            fi = pairs.i[f0:] - nb if nb else pairs.i[f0:]
             fj = pairs.j[f0:]
             # displacements are built only if a stage without a kernel asks for them
             fdx = None if kern is not None else x[fj] - x[fl][fi]

@@ -13,39 +13,82 @@ from mpscupy.backends.base import Backend, BackendUnavailable
 from mpscupy.backends.cuda_source import KERNELS, SOURCE
 
 _PAIR_KERNELS = r"""
-extern "C" __global__ void pair_pass(
+/* First slot of skeys[0, n) whose key is >= v (upper = 0) or > v (upper = 1): searchsorted. */
+__device__ __forceinline__ long long key_bound(const long long* __restrict__ skeys, const long long n,
+                                               const long long v, const int upper) {
+    long long lo = 0, hi = n;
+    while (lo < hi) {
+        const long long mid = (lo + hi) >> 1;
+        const long long k = skeys[mid];
+        if (upper ? k <= v : k < v) lo = mid + 1; else hi = mid;
+    }
+    return lo;
+}
+
+extern "C" __global__ void cell_pairs(
     const double* __restrict__ xs,      // positions sorted by cell key, (n, dim)
-    const double* __restrict__ xq,      // positions in particle order, (n, dim)
     const int* __restrict__ order,      // sorted slot -> particle index
-    const long long* __restrict__ starts, const long long* __restrict__ ends,  // (n, nrows)
-    const int n, const int nrows, const int dim, const double rmax,
+    const long long* __restrict__ skeys,  // cell keys in slot order (ascending)
+    const long long s1, const long long s2,  // key strides of y and z
+    const int n, const int dim, const double rmax, const double rmax2,
     const int fill, const long long* __restrict__ offsets,  // fill = 0: counting pass
-    int* __restrict__ counts, int* __restrict__ out_j, double* __restrict__ out_r)
+    int* __restrict__ counts, int* __restrict__ out_i, int* __restrict__ out_j, double* __restrict__ out_r)
 {
-    // threads walk the particles in cell order, so that neighbouring threads read the same
-    // cells (cache hits); each writes its own particle's row, so the output is unchanged
-    const int k = blockDim.x * blockIdx.x + threadIdx.x;
-    if (k >= n) return;
-    const int p = order[k];
-    const double qx = xq[(long long)p * dim], qy = xq[(long long)p * dim + 1];
-    const double qz = dim == 3 ? xq[(long long)p * dim + 2] : 0.0;
+    /* One warp per particle, the warps in cell order (neighbouring warps read the same cells).
+       The 3^(d-1) rows of three x-adjacent cells are key ranges [k + shift - 1, k + shift + 1]:
+       lanes 0..rows-1 find their starts and lanes rows..2 rows-1 their ends by binary search
+       (the searchsorted calls of the xp code). The lanes then stride over each row's slots
+       together, so the reads of xs are coalesced, and a ballot keeps the accepted pairs in slot
+       order: each row comes out exactly as the xp expansion writes it. */
+    const int lane = threadIdx.x & 31;
+    const long long slot = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5;
+    if (slot >= n) return;  // warp-uniform
+    const int p = order[slot];
+    const long long kp = skeys[slot];
+    const int nrows = dim == 3 ? 9 : 3;
+    long long bound = 0;
+    if (lane < 2 * nrows) {
+        const int c = lane < nrows ? lane : lane - nrows;
+        const long long shift = dim == 3 ? (c / 3 - 1) * s1 + (c % 3 - 1) * s2 : (c - 1) * s1;
+        bound = lane < nrows ? key_bound(skeys, n, kp + shift - 1, 0)
+                             : key_bound(skeys, n, kp + shift + 1, 1);
+    }
+    const double qx = xs[slot * dim], qy = xs[slot * dim + 1];
+    const double qz = dim == 3 ? xs[slot * dim + 2] : 0.0;
     long long w = fill ? offsets[p] : 0;
-    int c = 0;
-    for (int row = 0; row < nrows; ++row) {
-        const long long s = starts[(long long)p * nrows + row], e = ends[(long long)p * nrows + row];
-        for (long long k = s; k < e; ++k) {
-            const double dx = xs[k * dim] - qx, dy = xs[k * dim + 1] - qy;
-            double d2 = dx * dx + dy * dy;
-            if (dim == 3) { const double dz = xs[k * dim + 2] - qz; d2 += dz * dz; }
-            const int j = order[k];
-            const double r = sqrt(d2);
-            if (r < rmax && j != p) {
-                if (fill) { out_j[w] = j; out_r[w] = r; ++w; }
-                ++c;
+    int count = 0;
+    for (int c = 0; c < nrows; ++c) {
+        const long long s = __shfl_sync(0xffffffffu, bound, c);
+        const long long e = __shfl_sync(0xffffffffu, bound, nrows + c);
+        for (long long base = s; base < e; base += 32) {
+            const long long k = base + lane;
+            bool take = false;
+            int j = 0;
+            double r = 0.0;
+            if (k < e) {
+                const double dx = xs[k * dim] - qx, dy = xs[k * dim + 1] - qy;
+                double d2 = dx * dx + dy * dy;
+                if (dim == 3) { const double dz = xs[k * dim + 2] - qz; d2 += dz * dz; }
+                // rmax2 is a hair above rmax^2: only pairs that cannot pass skip the sqrt; the
+                // test itself is on the rounded distance, as in the xp code
+                if (d2 < rmax2) {
+                    j = order[k];
+                    r = sqrt(d2);
+                    take = r < rmax && j != p;
+                }
             }
+            const unsigned int mask = __ballot_sync(0xffffffffu, take);
+            if (fill && take) {
+                const long long at = w + __popc(mask & ((1u << lane) - 1u));
+                out_i[at] = p;
+                out_j[at] = j;
+                out_r[at] = r;
+            }
+            w += __popc(mask);
+            count += __popc(mask);
         }
     }
-    if (!fill) counts[p] = c;
+    if (!fill && lane == 0) counts[p] = count;
 }
 """
 _module = None
@@ -56,7 +99,7 @@ def _pair_kernel():
     if _module is None:
         # no FMA contraction, so distances round exactly as the xp code's separate kernels do
         _module = cp.RawModule(code=_PAIR_KERNELS, options=("--fmad=false",))
-    return _module.get_function("pair_pass")
+    return _module.get_function("cell_pairs")
 
 
 def probe() -> bool:
@@ -362,42 +405,43 @@ class CupyBackend(Backend):
         m.sum_duplicates()
         return m
 
-    def expand_pairs(
-        self, x: Any, order: Any, starts: Any, ends: Any, radius: float
+    def cell_pairs(
+        self, x: Any, order: Any, sorted_keys: Any, strides: list[int], radius: float
     ) -> tuple[Any, Any, Any, Any]:
-        """Candidate expansion and distance filter of the cell-list search as one kernel.
+        """The candidate expansion and distance filter of the cell-list search, in two kernel passes.
 
-        Two passes of one thread per particle over its 3^(d-1) cell rows: count the
-        neighbours, exclusive-scan the counts, write j and r. Rows come out sorted by
-        i and, within a row, in cell order: the same pairs, in the same order, as the
-        chunked xp expansion, without its O(candidates) temporaries. The scan of the counts
-        is the CSR row pointer, returned too so that it need not be rebuilt from i.
+        One warp per particle in cell order (``order``, ``sorted_keys`` from the xp code's
+        argsort): count the neighbours, exclusive-scan the counts into the CSR row pointer,
+        then write i, j and r. Rows come out sorted by i and, within a row, in cell order: the
+        same pairs in the same order as the chunked xp expansion, without its (n, 3^(d-1))
+        start/end tables or any O(candidates) temporaries.
         """
         n, dim = int(x.shape[0]), int(x.shape[1])
-        nrows = int(starts.shape[1])
-        xq = cp.ascontiguousarray(x, dtype=cp.float64)
-        xs = cp.ascontiguousarray(xq[order])
+        xs = cp.ascontiguousarray(cp.asarray(x, dtype=cp.float64)[order])
         order32 = order.astype(cp.int32)
-        st = cp.ascontiguousarray(starts, dtype=cp.int64)
-        en = cp.ascontiguousarray(ends, dtype=cp.int64)
+        skeys = cp.ascontiguousarray(sorted_keys, dtype=cp.int64)
+        s1 = int(strides[1]) if dim > 1 else 0
+        s2 = int(strides[2]) if dim > 2 else 0
         counts = cp.empty(n, dtype=cp.int32)
         kern = _pair_kernel()
-        threads = 128
-        blocks = (n + threads - 1) // threads
-        rmax = cp.float64(radius)
+        threads = 256  # 8 warps, one particle each
+        blocks = (n * 32 + threads - 1) // threads
+        rmax = float(radius)
+        # a hair above rmax^2, so that the d2 prefilter never rejects a pair with sqrt(d2) < rmax
+        rmax2 = rmax * rmax * (1.0 + 1e-12)
         offsets = cp.zeros(n + 1, dtype=cp.int64)
-        dummy_j, dummy_r = cp.zeros(1, dtype=cp.int32), cp.zeros(1, dtype=cp.float64)
-        args = (xs, xq, order32, st, en, cp.int32(n), cp.int32(nrows), cp.int32(dim), rmax)
-        kern((blocks,), (threads,), (*args, cp.int32(0), offsets, counts, dummy_j, dummy_r))
+        dummy_i, dummy_r = cp.zeros(1, dtype=cp.int32), cp.zeros(1, dtype=cp.float64)
+        args = (xs, order32, skeys, cp.int64(s1), cp.int64(s2), cp.int32(n), cp.int32(dim))
+        args += (cp.float64(rmax), cp.float64(rmax2))
+        kern((blocks,), (threads,), (*args, cp.int32(0), offsets, counts, dummy_i, dummy_i, dummy_r))
         cp.cumsum(counts, out=offsets[1:])
         m = int(offsets[-1].get())
+        out_i = cp.empty(max(m, 1), dtype=cp.int32)
         out_j = cp.empty(max(m, 1), dtype=cp.int32)
         out_r = cp.empty(max(m, 1), dtype=cp.float64)
         if m:
-            kern((blocks,), (threads,), (*args, cp.int32(1), offsets, counts, out_j, out_r))
-        # row of each pair: the last row starting at or before it (empty rows share offsets)
-        i = (cp.cumsum(cp.bincount(offsets[:-1], minlength=m + 1)[:m]) - 1).astype(cp.int32)
-        return i, out_j[:m], out_r[:m], offsets
+            kern((blocks,), (threads,), (*args, cp.int32(1), offsets, counts, out_i, out_j, out_r))
+        return out_i[:m], out_j[:m], out_r[:m], offsets
 
     def memory_info(self) -> dict[str, float]:
         pool = cp.get_default_memory_pool()
