@@ -176,7 +176,7 @@ class MPSMethod:
                 and self.corrections
                 and all(hasattr(s, "correct_fused") for s in self.corrections)
             ):
-                # one thread a fluid row, nothing pair-sized built
+                # one warp a fluid row, nothing pair-sized built
                 for stage in self.corrections:
                     du = stage.correct_fused(kern, x_star, u_star, pairs, nb, st.n_fluid, d)
                     u_star[fl] += du

@@ -1,15 +1,18 @@
 """CUDA C source of the fused GPU kernels (compiled by :mod:`mpscupy.backends.cupy_backend`).
 
-Kept apart from the backend so that it can be read, and syntax-checked by a host C++
-compiler (``tests/test_cuda_source.py``), without cupy. Every kernel has a plain
+Kept apart from the backend so that it can be read, and compiled without cupy or a GPU
+(``benchmarks/check_cuda_source.py``, through NVRTC or nvcc). Every kernel has a plain
 ``backend.xp`` twin (in ``physics/``, ``ppe.py``, ``step.py`` and ``solvers/pcg.py``)
 that the cupy tests compare it with.
 
 Conventions: positions and velocities are row-major (n, dim) float64; ``indptr`` (int64,
 n + 1) and ``J`` (int32) are the CSR neighbour pattern of :class:`mpscupy.neighbors.Pairs`
 (rows sorted by i, j in cell order); ``R`` are the pair distances at the configuration
-the pairs were found at. Each physics kernel gives one thread a particle and walks its
-row, so nothing pair-sized is ever written; the SpMV gives a row to a warp.
+the pairs were found at. Each physics kernel, like the SpMV, gives a particle's row to a
+warp: its 32 lanes stride over the row's entries (adjacent lanes read adjacent J, R:
+coalesced), keep partial sums, and a shuffle reduction leaves the row's total in every lane;
+lane 0 writes it. Nothing pair-sized is ever written. Only the order of the additions
+differs from a serial walk of the row; each pair's terms are computed as before.
 The weight w(r) = re / max(r, rmin) - 1 for r < re (eq. 3) is written out the same way
 as :func:`mpscupy.operators.weight` so both round alike.
 """
@@ -17,6 +20,18 @@ as :func:`mpscupy.operators.weight` so both round alike.
 SOURCE = r"""
 #define GRID_STRIDE(a, n) for (long long a = (long long)blockIdx.x * blockDim.x + threadIdx.x; \
                                a < (n); a += (long long)blockDim.x * gridDim.x)
+
+/* One row a warp: a is the warp's global index, the same in its 32 lanes (blockDim.x is a
+   multiple of 32), so a row's shuffles and ballots are reached by the whole warp. */
+#define WARP_ROWS(a, n) for (long long a = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5; \
+                             a < (n); a += ((long long)blockDim.x * gridDim.x) >> 5)
+
+/* Sum of v over the warp, in every lane (the butterfly adds the same two values in both
+   lanes of a pair, so all lanes hold the same bits); all 32 lanes must call it. */
+__device__ __forceinline__ double mps_warp_sum(double v) {
+    for (int off = 16; off > 0; off >>= 1) v += __shfl_xor_sync(0xffffffffu, v, off);
+    return v;
+}
 
 __device__ __forceinline__ double mps_weight(const double r, const double re, const double rmin) {
     return r < re ? re / fmax(r, rmin) - 1.0 : 0.0;
@@ -91,12 +106,13 @@ extern "C" __global__ void mps_viscosity(
     const double* __restrict__ R, const int nb, const long long nf, const int dim, const double re,
     const double rmin, const double coef, double* __restrict__ out)
 {
-    GRID_STRIDE(a, nf) {
+    const int lane = threadIdx.x & 31;
+    WARP_ROWS(a, nf) {
         const long long i = nb + a;
         const double u0 = u[i * dim], u1 = u[i * dim + 1], u2 = dim == 3 ? u[i * dim + 2] : 0.0;
         double s0 = 0.0, s1 = 0.0, s2 = 0.0;
         const long long end = indptr[i + 1];
-        for (long long k = indptr[i]; k < end; ++k) {
+        for (long long k = indptr[i] + lane; k < end; k += 32) {
             const double r = R[k];
             if (!(r < re)) continue;
             const double w = re / fmax(r, rmin) - 1.0;
@@ -105,9 +121,14 @@ extern "C" __global__ void mps_viscosity(
             s1 += (u[j * dim + 1] - u1) * w;
             if (dim == 3) s2 += (u[j * dim + 2] - u2) * w;
         }
-        out[a * dim] = coef * s0;
-        out[a * dim + 1] = coef * s1;
-        if (dim == 3) out[a * dim + 2] = coef * s2;
+        s0 = mps_warp_sum(s0);
+        s1 = mps_warp_sum(s1);
+        s2 = mps_warp_sum(s2);
+        if (lane == 0) {
+            out[a * dim] = coef * s0;
+            out[a * dim + 1] = coef * s1;
+            if (dim == 3) out[a * dim + 2] = coef * s2;
+        }
     }
 }
 
@@ -120,13 +141,14 @@ extern "C" __global__ void mps_collision(
     const int* __restrict__ J, const int nb, const long long nf, const int dim, const double dist,
     const double coef, double* __restrict__ out)
 {
-    GRID_STRIDE(a, nf) {
+    const int lane = threadIdx.x & 31;
+    WARP_ROWS(a, nf) {
         const long long i = nb + a;
         const double x0 = x[i * dim], x1 = x[i * dim + 1], x2 = dim == 3 ? x[i * dim + 2] : 0.0;
         const double u0 = u[i * dim], u1 = u[i * dim + 1], u2 = dim == 3 ? u[i * dim + 2] : 0.0;
         double s0 = 0.0, s1 = 0.0, s2 = 0.0;
         const long long end = indptr[i + 1];
-        for (long long k = indptr[i]; k < end; ++k) {
+        for (long long k = indptr[i] + lane; k < end; k += 32) {
             const long long j = J[k];
             const double d0 = x[j * dim] - x0, d1 = x[j * dim + 1] - x1;
             const double d2 = dim == 3 ? x[j * dim + 2] - x2 : 0.0;
@@ -143,9 +165,14 @@ extern "C" __global__ void mps_collision(
             s1 += e1 * mag;
             if (dim == 3) s2 += e2 * mag;
         }
-        out[a * dim] = -s0;
-        out[a * dim + 1] = -s1;
-        if (dim == 3) out[a * dim + 2] = -s2;
+        s0 = mps_warp_sum(s0);
+        s1 = mps_warp_sum(s1);
+        s2 = mps_warp_sum(s2);
+        if (lane == 0) {
+            out[a * dim] = -s0;
+            out[a * dim + 1] = -s1;
+            if (dim == 3) out[a * dim + 2] = -s2;
+        }
     }
 }
 
@@ -156,12 +183,13 @@ extern "C" __global__ void mps_st_raw(
     const double* __restrict__ R, const int nb, const long long nf, const int dim, const double re,
     const double l0, const double scale, double* __restrict__ out)
 {
-    GRID_STRIDE(a, nf) {
+    const int lane = threadIdx.x & 31;
+    WARP_ROWS(a, nf) {
         const long long i = nb + a;
         const double x0 = x[i * dim], x1 = x[i * dim + 1], x2 = dim == 3 ? x[i * dim + 2] : 0.0;
         double s0 = 0.0, s1 = 0.0, s2 = 0.0;
         const long long end = indptr[i + 1];
-        for (long long k = indptr[i]; k < end; ++k) {
+        for (long long k = indptr[i] + lane; k < end; k += 32) {
             const long long j = J[k];
             const double r = R[k];
             if (j < nb || !(r < re) || !(r > 0.0)) continue;
@@ -170,9 +198,14 @@ extern "C" __global__ void mps_st_raw(
             s1 += (x[j * dim + 1] - x1) / r * mag;
             if (dim == 3) s2 += (x[j * dim + 2] - x2) / r * mag;
         }
-        out[a * dim] = -scale * s0;
-        out[a * dim + 1] = -scale * s1;
-        if (dim == 3) out[a * dim + 2] = -scale * s2;
+        s0 = mps_warp_sum(s0);
+        s1 = mps_warp_sum(s1);
+        s2 = mps_warp_sum(s2);
+        if (lane == 0) {
+            out[a * dim] = -scale * s0;
+            out[a * dim + 1] = -scale * s1;
+            if (dim == 3) out[a * dim + 2] = -scale * s2;
+        }
     }
 }
 
@@ -184,13 +217,14 @@ extern "C" __global__ void mps_st_smooth(
     const int dim, const double re, const double re_s, const double rmin, const double coef,
     double* __restrict__ out)
 {
-    GRID_STRIDE(a, nf) {
+    const int lane = threadIdx.x & 31;
+    WARP_ROWS(a, nf) {
         const long long i = nb + a;
         const double x0 = x[i * dim], x1 = x[i * dim + 1], x2 = dim == 3 ? x[i * dim + 2] : 0.0;
         const double f0 = f[a * dim], f1 = f[a * dim + 1], f2 = dim == 3 ? f[a * dim + 2] : 0.0;
         double s0 = 0.0, s1 = 0.0, s2 = 0.0;
         const long long end = indptr[i + 1];
-        for (long long k = indptr[i]; k < end; ++k) {
+        for (long long k = indptr[i] + lane; k < end; k += 32) {
             const long long j = J[k];
             const double r = R[k];
             if (j < nb || !(r < re) || !(r > 0.0) || !(r < re_s)) continue;
@@ -205,9 +239,14 @@ extern "C" __global__ void mps_st_smooth(
             s1 += e1 * proj;
             s2 += e2 * proj;
         }
-        out[a * dim] = f0 + coef * s0;
-        out[a * dim + 1] = f1 + coef * s1;
-        if (dim == 3) out[a * dim + 2] = f2 + coef * s2;
+        s0 = mps_warp_sum(s0);
+        s1 = mps_warp_sum(s1);
+        s2 = mps_warp_sum(s2);
+        if (lane == 0) {
+            out[a * dim] = f0 + coef * s0;
+            out[a * dim + 1] = f1 + coef * s1;
+            if (dim == 3) out[a * dim + 2] = f2 + coef * s2;
+        }
     }
 }
 
@@ -218,19 +257,21 @@ extern "C" __global__ void mps_density(
     const int row0, const long long m, const int dim, const double re, const double rmin,
     double* __restrict__ out)
 {
-    GRID_STRIDE(a, m) {
+    const int lane = threadIdx.x & 31;
+    WARP_ROWS(a, m) {
         const long long i = row0 + a;
         const double x0 = x[i * dim], x1 = x[i * dim + 1], x2 = dim == 3 ? x[i * dim + 2] : 0.0;
         double s = 0.0;
         const long long end = indptr[i + 1];
-        for (long long k = indptr[i]; k < end; ++k) {
+        for (long long k = indptr[i] + lane; k < end; k += 32) {
             const long long j = J[k];
             const double d0 = x[j * dim] - x0, d1 = x[j * dim + 1] - x1;
             double r2 = d0 * d0 + d1 * d1;
             if (dim == 3) { const double d2 = x[j * dim + 2] - x2; r2 += d2 * d2; }
             s += mps_weight(sqrt(r2), re, rmin);
         }
-        out[a] = s;
+        s = mps_warp_sum(s);
+        if (lane == 0) out[a] = s;
     }
 }
 
@@ -246,11 +287,13 @@ extern "C" __global__ void mps_ppe_build(
     int* __restrict__ count, double* __restrict__ diag, double* __restrict__ b,
     const long long* __restrict__ offsets, int* __restrict__ col, double* __restrict__ val)
 {
-    GRID_STRIDE(a, m) {
+    const int lane = threadIdx.x & 31;
+    const unsigned int below = (1u << lane) - 1u;  /* the lanes before this one */
+    WARP_ROWS(a, m) {
         const long long i = row0 + a;
         const bool unknown = !surface[a];
-        if (!unknown) {
-            if (pass == 0) { count[a] = 0; diag[a] = 1.0; b[a] = 0.0; }
+        if (!unknown) {  /* the same for the whole warp: one row */
+            if (pass == 0 && lane == 0) { count[a] = 0; diag[a] = 1.0; b[a] = 0.0; }
             continue;
         }
         const double x0 = x[i * dim], x1 = x[i * dim + 1], x2 = dim == 3 ? x[i * dim + 2] : 0.0;
@@ -258,27 +301,45 @@ extern "C" __global__ void mps_ppe_build(
         int cnt = 0;
         long long w_at = pass ? offsets[a] : 0;
         const long long end = indptr[i + 1];
-        for (long long k = indptr[i]; k < end; ++k) {
-            const long long jl = (long long)J[k] - row0;
-            if (jl < 0) continue;  /* dummy neighbour: number density only */
-            const long long j = J[k];
-            const double d0 = x[j * dim] - x0, d1 = x[j * dim + 1] - x1;
-            double r2 = d0 * d0 + d1 * d1;
-            if (dim == 3) { const double d2 = x[j * dim + 2] - x2; r2 += d2 * d2; }
-            const double w = mps_weight(sqrt(r2), re, rmin);
-            if (!(w > 0.0)) continue;
-            s += w;
-            if (!surface[jl]) {
-                if (pass) { col[w_at] = (int)jl; val[w_at] = -c * w; ++w_at; }
-                ++cnt;
+        /* 32 entries a round, all lanes in every round (the ballot); the taken entries of a
+           round are written in lane order, so the row comes out in k order */
+        for (long long base = indptr[i]; base < end; base += 32) {
+            const long long k = base + lane;
+            bool take = false;
+            long long jl = -1;
+            double w = 0.0;
+            if (k < end) {
+                jl = (long long)J[k] - row0;
+                if (jl >= 0) {  /* else a dummy neighbour: number density only */
+                    const long long j = J[k];
+                    const double d0 = x[j * dim] - x0, d1 = x[j * dim + 1] - x1;
+                    double r2 = d0 * d0 + d1 * d1;
+                    if (dim == 3) { const double d2 = x[j * dim + 2] - x2; r2 += d2 * d2; }
+                    w = mps_weight(sqrt(r2), re, rmin);
+                    if (w > 0.0) {
+                        s += w;
+                        take = !surface[jl];
+                    }
+                }
             }
+            const unsigned int mask = __ballot_sync(0xffffffffu, take);
+            if (pass && take) {
+                const long long at = w_at + __popc(mask & below);
+                col[at] = (int)jl;
+                val[at] = -c * w;
+            }
+            w_at += __popc(mask);
+            cnt += __popc(mask);
         }
         if (pass == 0) {
-            count[a] = cnt;
-            const double d = s * c + alpha;
-            const bool isolated = d <= 0.0;
-            diag[a] = isolated ? 1.0 : d;
-            b[a] = isolated ? 0.0 : relax * (n_star[a] - n0) / n0;
+            s = mps_warp_sum(s);
+            if (lane == 0) {
+                count[a] = cnt;
+                const double d = s * c + alpha;
+                const bool isolated = d <= 0.0;
+                diag[a] = isolated ? 1.0 : d;
+                b[a] = isolated ? 0.0 : relax * (n_star[a] - n0) / n0;
+            }
         }
     }
 }
@@ -371,14 +432,16 @@ extern "C" __global__ void mps_pressure_gradient(
     const double re, const double rmin, const int use_min, const double coef,
     double* __restrict__ grad, double* __restrict__ rmin_row, int* __restrict__ jmin_row)
 {
-    GRID_STRIDE(a, nf) {
+    const int lane = threadIdx.x & 31;
+    const long long none = 0x7fffffffffffffffLL;  /* no fluid neighbour: after every k */
+    WARP_ROWS(a, nf) {
         const long long i = nb + a;
         const double x0 = x[i * dim], x1 = x[i * dim + 1], x2 = dim == 3 ? x[i * dim + 2] : 0.0;
         const long long beg = indptr[i], end = indptr[i + 1];
         const double pi = p[i];
         double phat = pi;
         if (use_min) {
-            for (long long k = beg; k < end; ++k) {
+            for (long long k = beg + lane; k < end; k += 32) {
                 const long long j = J[k];
                 if (j < nd) continue;
                 const double d0 = x[j * dim] - x0, d1 = x[j * dim + 1] - x1;
@@ -386,17 +449,19 @@ extern "C" __global__ void mps_pressure_gradient(
                 if (dim == 3) { const double d2 = x[j * dim + 2] - x2; r2 += d2 * d2; }
                 if (sqrt(r2) < re) phat = fmin(phat, p[j]);
             }
+            /* a minimum: the same whatever the order */
+            for (int off = 16; off > 0; off >>= 1) phat = fmin(phat, __shfl_xor_sync(0xffffffffu, phat, off));
         }
         double s0 = 0.0, s1 = 0.0, s2 = 0.0, rm = __longlong_as_double(0x7ff0000000000000LL);
-        int jm = -1;
-        for (long long k = beg; k < end; ++k) {
+        long long km = none;
+        for (long long k = beg + lane; k < end; k += 32) {
             const long long j = J[k];
             const double d0 = x[j * dim] - x0, d1 = x[j * dim + 1] - x1;
             const double d2 = dim == 3 ? x[j * dim + 2] - x2 : 0.0;
             double r2 = d0 * d0 + d1 * d1;
             if (dim == 3) r2 += d2 * d2;
             const double r = sqrt(r2);
-            if (j >= nb && r < rm) { rm = r; jm = (int)j; }
+            if (j >= nb && r < rm) { rm = r; km = k; }
             if (j < nd || !(r < re)) continue;
             const double w = re / fmax(r, rmin) - 1.0;
             const double cf = (p[j] - phat) * w / fmax(r * r, rmin * rmin);
@@ -404,11 +469,23 @@ extern "C" __global__ void mps_pressure_gradient(
             s1 += d1 * cf;
             s2 += d2 * cf;
         }
-        grad[a * dim] = coef * s0;
-        grad[a * dim + 1] = coef * s1;
-        if (dim == 3) grad[a * dim + 2] = coef * s2;
-        rmin_row[a] = rm;
-        jmin_row[a] = jm;
+        /* the closest over the warp, the first k among equal distances: the serial walk's
+           choice (it keeps the first strict minimum) */
+        for (int off = 16; off > 0; off >>= 1) {
+            const double ro = __shfl_xor_sync(0xffffffffu, rm, off);
+            const long long ko = __shfl_xor_sync(0xffffffffu, km, off);
+            if (ro < rm || (ro == rm && ko < km)) { rm = ro; km = ko; }
+        }
+        s0 = mps_warp_sum(s0);
+        s1 = mps_warp_sum(s1);
+        s2 = mps_warp_sum(s2);
+        if (lane == 0) {
+            grad[a * dim] = coef * s0;
+            grad[a * dim + 1] = coef * s1;
+            if (dim == 3) grad[a * dim + 2] = coef * s2;
+            rmin_row[a] = rm;
+            jmin_row[a] = km == none ? -1 : J[km];
+        }
     }
 }
 """

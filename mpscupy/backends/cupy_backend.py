@@ -77,12 +77,14 @@ class CudaKernels:
     """The fused MPS kernels of :mod:`mpscupy.backends.cuda_source`, with the interface of
     :class:`mpscupy.backends.xp_kernels.XpKernels` (which the cupy tests compare them with).
 
-    One thread per particle row (128 per block); the SpMV one warp per row. Arguments are
-    made contiguous and of the kernel's exact types here, so callers pass views freely.
+    One warp per particle row, the SpMV's included (8 warps a block: :meth:`_rows`), so that a
+    row's J, R and x[j] are read by adjacent lanes; the elementwise kernels one thread per
+    element. Arguments are made contiguous and of the kernel's exact types here, so callers
+    pass views freely.
     """
 
     name = "cuda"
-    threads = 128
+    threads = 256
 
     def __init__(self) -> None:
         self._k: dict[str, Any] = {}
@@ -98,6 +100,10 @@ class CudaKernels:
             self._k = {k: mod.get_function(k) for k in KERNELS}
         t = threads or self.threads
         self._k[name]((blocks or self._blocks(n, t),), (t,), args)
+
+    def _rows(self, name: str, rows: int, args: tuple) -> None:
+        """Launch a row kernel: 32 threads (a warp) per row, 256 a block."""
+        self._launch(name, rows * 32, args, threads=256)
 
     @staticmethod
     def _c(a: Any, dtype: Any) -> Any:
@@ -126,7 +132,7 @@ class CudaKernels:
                 *(_F64(v) for v in scalars),
                 out,
             )
-            self._launch(name, nf, args)
+            self._rows(name, nf, args)
         return out
 
     def viscosity(self, u, indptr, J, R, nb, nf, dim, re, rmin, coef):  # noqa: ANN001, ANN201
@@ -147,7 +153,7 @@ class CudaKernels:
                 _F64(coef),
                 out,
             )
-            self._launch("mps_collision", nf, args)
+            self._rows("mps_collision", nf, args)
         return out
 
     def st_raw(self, x, indptr, J, R, nb, nf, dim, re, l0, scale):  # noqa: ANN001, ANN201
@@ -170,7 +176,7 @@ class CudaKernels:
                 _F64(rmin),
                 out,
             )
-            self._launch("mps_density", m, args)
+            self._rows("mps_density", m, args)
         return out
 
     def ppe_build(self, x, indptr, J, row0, m, dim, surface, n_star, re, rmin, c, alpha, relax, n0):  # noqa: ANN001, ANN201
@@ -200,21 +206,20 @@ class CudaKernels:
             _F64(n0),
         )
         one_i, one_f = cp.zeros(1, dtype=_I32), cp.zeros(1, dtype=_F64)
-        self._launch("mps_ppe_build", m, (*head, _I32(0), count, diag, b, offsets, one_i, one_f))
+        self._rows("mps_ppe_build", m, (*head, _I32(0), count, diag, b, offsets, one_i, one_f))
         cp.cumsum(count, out=offsets[1:])
         nnz = int(offsets[-1].get())
         col = cp.empty(max(nnz, 1), dtype=_I32)
         val = cp.empty(max(nnz, 1), dtype=_F64)
         if nnz:
-            self._launch("mps_ppe_build", m, (*head, _I32(1), count, diag, b, offsets, col, val))
+            self._rows("mps_ppe_build", m, (*head, _I32(1), count, diag, b, offsets, col, val))
         return offsets, col[:nnz], val[:nnz], diag, b
 
     def matvec(self, offsets, col, val, diag, v, out):  # noqa: ANN001, ANN201
         m = int(diag.shape[0])
         if m:
             args = (offsets, col, val, diag, _I64(m), self._c(v, _F64), out)
-            # 8 warps a block, one row a warp
-            self._launch("mps_ppe_matvec", m * 32, args, threads=256)
+            self._rows("mps_ppe_matvec", m, args)
         return out
 
     def cg_workspace(self, n: int) -> dict:
@@ -307,7 +312,7 @@ class CudaKernels:
                 rmin_row,
                 jmin_row,
             )
-            self._launch("mps_pressure_gradient", nf, args)
+            self._rows("mps_pressure_gradient", nf, args)
         return grad, rmin_row, jmin_row
 
 

@@ -123,7 +123,7 @@ class SurfaceTension(SurfaceForce):
         nb = ctx.fluid.start
         scale = self.C / (self.rho * self.l0**self.dim)
         if ctx.kernels is not None and ctx.pairs is not None:
-            # the same sums as below, one thread per particle, no pair-sized temporaries
+            # the same sums as below, one warp per particle, no pair-sized temporaries
             k, p = ctx.kernels, ctx.pairs
             f = k.st_raw(ctx.x, p.indptr, p.j, p.r, nb, ctx.n_fluid, ctx.dim, self.re, self.l0, scale)
             if self.c_smooth == 0.0:
