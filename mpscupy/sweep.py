@@ -489,8 +489,10 @@ def _gpu_spec_cluster(gpu_ids: Sequence[str], silence_logs: int) -> Any:
 
     workers = {}
     for i in range(len(gpu_ids)):
-        order = list(gpu_ids[i:]) + list(gpu_ids[:i])  # own GPU first, as dask-cuda orders them
-        workers[f"gpu-{gpu_ids[i]}"] = {
+        # own GPU first, as dask-cuda orders them; each id once (workers may share a GPU)
+        order = list(dict.fromkeys([*gpu_ids[i:], *gpu_ids[:i]]))
+        # unique names: workers that share a GPU (more workers than GPUs) must all start
+        workers[f"gpu-{gpu_ids[i]}-{i}"] = {
             "cls": Nanny,
             "options": {
                 "nthreads": 1,
@@ -521,11 +523,15 @@ def _client(
     if n_workers is not None and int(n_workers) < 1:
         raise InputError(f"the number of workers must be at least 1, got {n_workers}")
     if _uses_gpu(backend):
+        gpus = _visible_gpus()
         try:
             from dask_cuda import LocalCUDACluster
         except ImportError:
             LocalCUDACluster = None  # noqa: N806
-        if LocalCUDACluster is not None:
+        # dask-cuda pins one worker to each GPU; more workers than GPUs (cases that leave a GPU
+        # partly idle, run side by side) share them round-robin through the spec cluster below
+        share = n_workers is not None and int(n_workers) > len(gpus)
+        if LocalCUDACluster is not None and not share:
             cluster = LocalCUDACluster(
                 n_workers=n_workers,
                 threads_per_worker=1,
@@ -533,7 +539,6 @@ def _client(
                 silence_logs=silence_logs,
             )
         else:
-            gpus = _visible_gpus()
             if n_workers is not None:
                 # more workers than GPUs share them round-robin; fewer use the first ones
                 gpus = [gpus[i % len(gpus)] for i in range(int(n_workers))]

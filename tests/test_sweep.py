@@ -314,3 +314,7 @@ def test_gpu_cluster_without_dask_cuda_pins_one_device_per_worker():
         threads = client.nthreads()
     assert sorted(seen.values()) == ["0,1", "1,0"]
     assert set(threads.values()) == {1}
+    # more workers than GPUs: each one starts, and they share the GPU
+    with _gpu_spec_cluster(["0", "0", "0"], QUIET) as cluster, distributed.Client(cluster) as client:
+        seen = client.run(lambda: os.environ.get("CUDA_VISIBLE_DEVICES"))
+    assert sorted(seen.values()) == ["0"] * 3
