@@ -318,3 +318,33 @@ def test_gpu_cluster_without_dask_cuda_pins_one_device_per_worker():
     with _gpu_spec_cluster(["0", "0", "0"], QUIET) as cluster, distributed.Client(cluster) as client:
         seen = client.run(lambda: os.environ.get("CUDA_VISIBLE_DEVICES"))
     assert sorted(seen.values()) == ["0"] * 3
+
+
+def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
+    """Issue 10's "identical to the single-worker study": two cases on one worker and on two
+    give the same particles bit for bit (each case is a whole, deterministic simulation)."""
+    from mpscupy.io import read_snapshot
+
+    snaps = {}
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        run_sweep(
+            "impinging-jets",
+            BASE,
+            {"theta": [60, 90]},
+            out,
+            t_end=T_END,
+            snapshot_every=EVERY,
+            backend="numpy",
+            n_workers=workers,
+        )
+        snaps[workers] = {n: read_snapshot(out / n) for n in ("theta-60", "theta-90")}
+    for name in ("theta-60", "theta-90"):
+        a, b = snaps[1][name], snaps[2][name]
+        assert a["step"] == b["step"] and len(a["position"]) > 100
+        for key in ("position", "velocity", "pressure", "id"):
+            np.testing.assert_array_equal(a[key], b[key])
+    # and the two cases differ, so the comparison can fail
+    assert len(snaps[1]["theta-60"]["position"]) != len(
+        snaps[1]["theta-90"]["position"]
+    ) or not np.array_equal(snaps[1]["theta-60"]["position"], snaps[1]["theta-90"]["position"])
