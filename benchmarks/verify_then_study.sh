@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# One device call that first proves this tree's kernels, then times them against a known-good
+# tree, then runs study cases with whatever time is left (the kernels -> compare -> study order
+# that session 4 planned). Prepare the known-good tree here and carry it:
+#   mkdir -p .perf/base && git archive 1ec9556 | tar x -C .perf/base && echo "base 1ec9556" > .perf/base/.label
+#   echo "new $(git rev-parse --short HEAD)" > .label
+# then, through the device tool, carry [".whl", ".perf", ".label"] and run
+#   BUDGET=480 bash benchmarks/verify_then_study.sh
+# BUDGET: seconds from the start until the study must stop (0: no study). The study runs the
+# cases given by STUDY_VARY (default theta 60 and 90 at 12.75 m/s; STUDY_VARY=--paper-cases with
+# STUDY_WORKERS=3 for all six) at d/l0 = 15 on STUDY_WORKERS workers sharing the GPU (default 2);
+# cases completed in an earlier call and carried back as .carry_study/ are skipped;
+# a failing kernel test makes it run from .perf/base instead. Everything comes back under $OUT
+# (a/ kernels, c/ compare, b/ the sweep log and study.tgz without particles.h5).
+set -u
+T0=$(date +%s); O=$OUT
+OUT=$O/a STAGES=kernels KTEST_TIMEOUT=100 bash benchmarks/gpu_run.sh > /tmp/a.log 2>&1
+grep -v "^-r\|^total\|^d" /tmp/a.log | tail -8; cp /tmp/gpu-work/pytest_kernels.log /tmp/k.log
+OUT=$O/c STAGES=compare COMPARE_DIR=$PWD/.perf/base CMP_TESTS=0 CMP_TIMEOUT=${CMP_TIMEOUT:-50} \
+  CMP_ARGS='--case impinging-jets:preset=paper,jet_length=0.045 --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15' \
+  bash benchmarks/gpu_run.sh > /tmp/c.log 2>&1
+grep -v "^-r\|^total\|^d" /tmp/c.log | tail -14
+TREE=$PWD
+if grep -qiE "failed|error" /tmp/k.log; then TREE=$PWD/.perf/base; echo "study from base"; fi
+left=$(( ${BUDGET:-300} - ($(date +%s) - T0) )); echo "left for the study: $left s"
+if [ $left -gt 100 ]; then
+  mkdir -p $O/b /tmp/study
+  if [ -d .carry_study ]; then cp -rp .carry_study/. /tmp/study/; fi
+  ( cd $TREE && PYTHONPATH=/tmp/site:$TREE timeout -s INT $left python3 -m mpscupy sweep impinging-jets \
+      ${STUDY_VARY:---vary theta=60,90 --vary velocity=12.75} --set preset=paper --set l0=6.6667e-05 --t-end 4.4e-3 \
+      --snapshot-every 2e-4 --from 2.4e-3 --scale-time 12.75 --backend cupy --workers ${STUDY_WORKERS:-2} --out /tmp/study ) > $O/b/sweep.log 2>&1
+  tail -12 $O/b/sweep.log
+  for d in /tmp/study/theta-*; do [ -f $d/particles.h5 ] && PYTHONPATH=/tmp/site:$PWD timeout 40 python3 -m mpscupy render $d 2>&1 | tail -1; done
+  tar czf $O/b/study.tgz --exclude="*.h5" -C /tmp study
+fi
+echo "total $(( $(date +%s) - T0 )) s"
