@@ -119,6 +119,14 @@ NUMERICS = {
         "alpha", 0.45e-9, float, "artificial compressibility on the PPE diagonal", "1/Pa", check=non_negative
     ),
     "relax": Param("relax", 0.2, float, "relaxation of the PPE source term", check=fraction),
+    "ppe_values": Param(
+        "ppe_values",
+        "float64",
+        str,
+        "precision of the PPE matrix's off-diagonal values (vectors, sums and the diagonal stay "
+        "float64); float32 cuts the GPU SpMV's memory traffic by a third",
+        choices=("float64", "float32"),
+    ),
     "ppe_source": Param(
         "ppe_source",
         "density",

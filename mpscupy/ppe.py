@@ -72,6 +72,7 @@ def ppe_system(
     relax: float,
     source: Any = None,
     surface_divergence: Any = None,
+    values: str = "float64",
 ) -> PPESystem:
     """Assemble the PPE for m pressure-carrying particles.
 
@@ -87,6 +88,10 @@ def ppe_system(
     max(sum_j w_ij, n0_lap), the deficit standing for ghost neighbours at p = 0), and their
     source is  b_i = -dt div u*_i  alone (``surface_divergence`` = dt div u*), because their
     density deficit is a missing neighbourhood, not an expansion.
+
+    ``values="float32"`` rounds the off-diagonal entries -c w_ij to float32 (the diagonal and
+    everything else stay float64): the matrix that the GPU's float32-valued SpMV applies, kept
+    in a float64 CSR here so that every solver takes it.
     """
     xp = backend.xp
     m = int(n_star.shape[0])
@@ -109,8 +114,11 @@ def ppe_system(
     isolated = diag <= 0
     diag = xp.where(isolated, 1.0, diag)
     ids = xp.arange(n_unknown, dtype=xp.int32)
+    offdiag = -c * w[off]
+    if values == "float32":
+        offdiag = offdiag.astype(xp.float32).astype(xp.float64)
     A = backend.coo_to_csr(
-        xp.concatenate([-c * w[off], diag]),
+        xp.concatenate([offdiag, diag]),
         xp.concatenate([rows, ids]),
         xp.concatenate([cols, ids]),
         (n_unknown, n_unknown),
@@ -131,6 +139,7 @@ class PPEOperator:
     rows with b = 0 and no column points at them, so on the unknowns this is exactly the matrix
     of :func:`ppe_system`, and the surface entries of the solution are 0. ``A @ v`` is one SpMV
     kernel; solvers that need a real matrix (``cg``, ``amg``, ``direct``) call :meth:`tocsr`.
+    ``val`` is float64 or float32 (``ppe_values``); the kernels widen float32 values exactly.
     """
 
     def __init__(self, backend: Backend, offsets: Any, col: Any, val: Any, diag: Any) -> None:
@@ -162,7 +171,7 @@ class PPEOperator:
         rows = xp.searchsorted(self.offsets[1:], xp.arange(nnz), side="right").astype(xp.int32)
         ids = xp.arange(m, dtype=xp.int32)
         return self.backend.coo_to_csr(
-            xp.concatenate([self.val, self.diag]),
+            xp.concatenate([self.val.astype(self.diag.dtype), self.diag]),
             xp.concatenate([rows, ids]),
             xp.concatenate([self.col.astype(xp.int32), ids]),
             self.shape,
@@ -187,6 +196,7 @@ def ppe_operator(
     rho: float,
     alpha: float,
     relax: float,
+    values: str = "float64",
 ) -> PPESystem:
     """The PPE of :func:`ppe_system` built by the backend's fused kernel, as a :class:`PPEOperator`.
 
@@ -198,7 +208,21 @@ def ppe_operator(
     m = int(n_star.shape[0])
     c = dt * dt / rho * 2.0 * dim / (lam * n0_lap)
     offsets, col, val, diag, b = k.ppe_build(
-        positions, pairs.indptr, pairs.j, row0, m, dim, surface, n_star, re, rmin, c, alpha, relax, n0
+        positions,
+        pairs.indptr,
+        pairs.j,
+        row0,
+        m,
+        dim,
+        surface,
+        n_star,
+        re,
+        rmin,
+        c,
+        alpha,
+        relax,
+        n0,
+        f32=values == "float32",
     )
     unknown = ~surface
     n_unknown = int(backend.to_host(unknown.sum())) if m else 0

@@ -421,6 +421,7 @@ class MPSMethod:
             rho=self.rho,
             alpha=float(self.params["alpha"]),
             relax=float(self.params["relax"]),
+            values=str(self.params.get("ppe_values", "float64")),
         )
 
 

@@ -123,8 +123,9 @@ def test_collision_kernel_equals_xp(fast, dim):
     close(got, ref, bk)
 
 
+@pytest.mark.parametrize("values", ["float64", "float32"])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_ppe_operator_equals_assembled_matrix(fast, dim):
+def test_ppe_operator_equals_assembled_matrix(fast, dim, values):
     bk, xp = fast, fast.xp
     x, _ = blob(dim, 12 if dim == 2 else 7, seed=10 + dim)
     nd = 15  # the first particles play dummies: number density only
@@ -143,9 +144,24 @@ def test_ppe_operator_equals_assembled_matrix(fast, dim):
     n_surf = int(bk.to_host(surface.sum()))
     assert 0 < n_surf < m  # both kinds of row are exercised
     const = dict(n0_lap=n0_lap, lam=lam, n0=n0, dim=dim, dt=1e-3, rho=1000.0, alpha=1e-9, relax=0.2)
-    ref = ppe_system(bk, pi, pj, weight(pr, re_lap, 1.0, xp), n_star, surface, **const)
-    op = ppe_operator(bk, xd, pairs, nd, n_star, surface, re=re_lap, rmin=R_MIN, **const)
+    ref = ppe_system(bk, pi, pj, weight(pr, re_lap, 1.0, xp), n_star, surface, values=values, **const)
+    op = ppe_operator(bk, xd, pairs, nd, n_star, surface, re=re_lap, rmin=R_MIN, values=values, **const)
     assert op.n_unknown == ref.n_unknown
+    assert op.A.val.dtype == np.dtype(values) and op.A.diag.dtype == np.float64
+    if values == "float32":
+        # the off-diagonal values are rounded once (and only they), so the system is a slightly
+        # different one whose pressure lies within float32 rounding of the float64 system's
+        exact = ppe_system(bk, pi, pj, weight(pr, re_lap, 1.0, xp), n_star, surface, **const)
+        a32, a64 = (m.get() if bk.name == "cupy" else m for m in (ref.A, exact.A))
+        a32, a64 = a32.tocoo(), a64.tocoo()
+        off = a32.row != a32.col
+        np.testing.assert_array_equal(a32.data[~off], a64.data[~off])
+        assert np.all(a32.data[off] == a32.data[off].astype(np.float32))
+        rel = np.abs(a32.data[off] / a64.data[off] - 1.0)
+        assert 0 < rel.max() < 6e-8
+        p32 = bk.to_host(get_solver("direct").solve(bk, ref.A, ref.b, rtol=1e-12).x)
+        p64 = bk.to_host(get_solver("direct").solve(bk, exact.A, exact.b, rtol=1e-12).x)
+        assert 0 < np.abs(p32 - p64).max() < 1e-5 * np.abs(p64).max()
     unknown = bk.to_host(op.unknown)
     v = np.random.default_rng(0).normal(size=m)
     v[~unknown] = 0.0

@@ -285,7 +285,7 @@ extern "C" __global__ void mps_ppe_build(
     const double* __restrict__ n_star, const double re, const double rmin, const double c,
     const double alpha, const double relax, const double n0, const int pass,
     int* __restrict__ count, double* __restrict__ diag, double* __restrict__ b,
-    const long long* __restrict__ offsets, int* __restrict__ col, double* __restrict__ val)
+    const long long* __restrict__ offsets, int* __restrict__ col, void* __restrict__ val, const int f32)
 {
     const int lane = threadIdx.x & 31;
     const unsigned int below = (1u << lane) - 1u;  /* the lanes before this one */
@@ -326,7 +326,8 @@ extern "C" __global__ void mps_ppe_build(
             if (pass && take) {
                 const long long at = w_at + __popc(mask & below);
                 col[at] = (int)jl;
-                val[at] = -c * w;
+                if (f32) ((float*)val)[at] = (float)(-c * w);  /* ppe_values = float32 */
+                else ((double*)val)[at] = -c * w;
             }
             w_at += __popc(mask);
             cnt += __popc(mask);
@@ -344,18 +345,32 @@ extern "C" __global__ void mps_ppe_build(
     }
 }
 
+/* This lane's part of a CSR row times xv, entries k = k0, k0 + 32, ... < end; the values are
+   float64, or float32 (f32, ppe_values = float32: a third less traffic) widened exactly. */
+__device__ __forceinline__ double mps_row_dot(long long k0, const long long end, const int* __restrict__ col,
+                                              const void* __restrict__ val, const int f32,
+                                              const double* __restrict__ xv) {
+    double s = 0.0;
+    if (f32) {
+        const float* v = (const float*)val;
+        for (long long k = k0; k < end; k += 32) s += (double)v[k] * xv[col[k]];
+    } else {
+        const double* v = (const double*)val;
+        for (long long k = k0; k < end; k += 32) s += v[k] * xv[col[k]];
+    }
+    return s;
+}
+
 /* y = diag x + (off-diagonal CSR) x, one warp per row. */
 extern "C" __global__ void mps_ppe_matvec(
-    const long long* __restrict__ offsets, const int* __restrict__ col, const double* __restrict__ val,
+    const long long* __restrict__ offsets, const int* __restrict__ col, const void* __restrict__ val,
     const double* __restrict__ diag, const long long m, const double* __restrict__ xv,
-    double* __restrict__ y)
+    double* __restrict__ y, const int f32)
 {
     const int lane = threadIdx.x & 31;
     const long long warps = ((long long)gridDim.x * blockDim.x) >> 5;
     for (long long a = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5; a < m; a += warps) {
-        double s = 0.0;
-        const long long end = offsets[a + 1];
-        for (long long k = offsets[a] + lane; k < end; k += 32) s += val[k] * xv[col[k]];
+        double s = mps_row_dot(offsets[a] + lane, offsets[a + 1], col, val, f32, xv);
         for (int off = 16; off > 0; off >>= 1) s += __shfl_down_sync(0xffffffffu, s, off);
         if (lane == 0) y[a] = diag[a] * xv[a] + s;
     }
@@ -363,18 +378,16 @@ extern "C" __global__ void mps_ppe_matvec(
 
 /* y = A x as mps_ppe_matvec, and result[0] = x . y in the same launch. */
 extern "C" __global__ void mps_ppe_matvec_dot(
-    const long long* __restrict__ offsets, const int* __restrict__ col, const double* __restrict__ val,
+    const long long* __restrict__ offsets, const int* __restrict__ col, const void* __restrict__ val,
     const double* __restrict__ diag, const long long m, const double* __restrict__ xv,
     double* __restrict__ y, double* __restrict__ partial, unsigned int* __restrict__ ticket,
-    double* __restrict__ result)
+    double* __restrict__ result, const int f32)
 {
     const int lane = threadIdx.x & 31;
     const long long warps = ((long long)gridDim.x * blockDim.x) >> 5;
     double acc = 0.0;
     for (long long a = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5; a < m; a += warps) {
-        double s = 0.0;
-        const long long end = offsets[a + 1];
-        for (long long k = offsets[a] + lane; k < end; k += 32) s += val[k] * xv[col[k]];
+        double s = mps_row_dot(offsets[a] + lane, offsets[a + 1], col, val, f32, xv);
         for (int off = 16; off > 0; off >>= 1) s += __shfl_down_sync(0xffffffffu, s, off);
         if (lane == 0) {
             const double ya = diag[a] * xv[a] + s;

@@ -222,13 +222,18 @@ class CudaKernels:
             self._rows("mps_density", m, args)
         return out
 
-    def ppe_build(self, x, indptr, J, row0, m, dim, surface, n_star, re, rmin, c, alpha, relax, n0):  # noqa: ANN001, ANN201
+    def ppe_build(
+        self, x, indptr, J, row0, m, dim, surface, n_star, re, rmin, c, alpha, relax, n0, f32=False
+    ):  # noqa: ANN001, ANN201
+        """The PPE rows (eq. 8) in two passes: count, scan, fill; ``f32``: float32 values."""
+        f32 = bool(f32)
+        vdt = cp.float32 if f32 else _F64
         count = cp.empty(m, dtype=_I32)
         diag = cp.empty(m, dtype=_F64)
         b = cp.empty(m, dtype=_F64)
         offsets = cp.zeros(m + 1, dtype=_I64)
         if not m:
-            return offsets, cp.zeros(0, dtype=_I32), cp.zeros(0, dtype=_F64), diag, b
+            return offsets, cp.zeros(0, dtype=_I32), cp.zeros(0, dtype=vdt), diag, b
         x, indptr, J = self._c(x, _F64), self._c(indptr, _I64), self._c(J, _I32)
         surf = self._c(surface, cp.uint8)
         ns = self._c(n_star, _F64)
@@ -248,20 +253,20 @@ class CudaKernels:
             _F64(relax),
             _F64(n0),
         )
-        one_i, one_f = cp.zeros(1, dtype=_I32), cp.zeros(1, dtype=_F64)
-        self._rows("mps_ppe_build", m, (*head, _I32(0), count, diag, b, offsets, one_i, one_f))
+        one_i, one_f = cp.zeros(1, dtype=_I32), cp.zeros(1, dtype=vdt)
+        self._rows("mps_ppe_build", m, (*head, _I32(0), count, diag, b, offsets, one_i, one_f, _I32(f32)))
         cp.cumsum(count, out=offsets[1:])
         nnz = int(offsets[-1].get())
         col = cp.empty(max(nnz, 1), dtype=_I32)
-        val = cp.empty(max(nnz, 1), dtype=_F64)
+        val = cp.empty(max(nnz, 1), dtype=vdt)
         if nnz:
-            self._rows("mps_ppe_build", m, (*head, _I32(1), count, diag, b, offsets, col, val))
+            self._rows("mps_ppe_build", m, (*head, _I32(1), count, diag, b, offsets, col, val, _I32(f32)))
         return offsets, col[:nnz], val[:nnz], diag, b
 
     def matvec(self, offsets, col, val, diag, v, out):  # noqa: ANN001, ANN201
         m = int(diag.shape[0])
         if m:
-            args = (offsets, col, val, diag, _I64(m), self._c(v, _F64), out)
+            args = (offsets, col, val, diag, _I64(m), self._c(v, _F64), out, _I32(val.dtype == cp.float32))
             self._rows("mps_ppe_matvec", m, args)
         return out
 
@@ -300,7 +305,20 @@ class CudaKernels:
         """out = A v and (returned, on the device) v . out, in one launch."""
         m = int(diag.shape[0])
         res = ws["pAp"]
-        args = (offsets, col, val, diag, _I64(m), self._c(v, _F64), out, ws["partial"], ws["ticket"], res)
+        f32 = _I32(val.dtype == cp.float32)
+        args = (
+            offsets,
+            col,
+            val,
+            diag,
+            _I64(m),
+            self._c(v, _F64),
+            out,
+            ws["partial"],
+            ws["ticket"],
+            res,
+            f32,
+        )
         self._launch("mps_ppe_matvec_dot", m * 32, args, threads=256, blocks=self._reduce_blocks(m * 32, 256))
         return res[:1]
 

@@ -97,8 +97,12 @@ class XpKernels:
         r = xp.sqrt((dx * dx).sum(axis=1))
         return self.bk.segment_sum(row, self._weight(r, re, rmin), m)
 
-    def ppe_build(self, x, indptr, J, row0, m, dim, surface, n_star, re, rmin, c, alpha, relax, n0):  # noqa: ANN001, ANN201
-        """Compact CSR (offsets, col, val) of the off-diagonal PPE entries, diag and b (eq. 8)."""
+    def ppe_build(
+        self, x, indptr, J, row0, m, dim, surface, n_star, re, rmin, c, alpha, relax, n0, f32=False
+    ):  # noqa: ANN001, ANN201
+        """Compact CSR (offsets, col, val) of the off-diagonal PPE entries, diag and b (eq. 8).
+
+        ``f32``: val in float32 (rounded once; the products in :meth:`matvec` are float64)."""
         xp = self.xp
         k0, row, k1 = self._rows(indptr, row0, m)
         jl = J[k0:k1].astype(xp.int64) - row0
@@ -117,7 +121,8 @@ class XpKernels:
         counts = self.bk.segment_sum(row, keep.astype(xp.float64), m).astype(xp.int64)
         offsets = xp.zeros(m + 1, dtype=xp.int64)
         xp.cumsum(counts, out=offsets[1:])
-        return offsets, jl[keep].astype(xp.int32), -c * w[keep], diag, b
+        val = -c * w[keep]
+        return offsets, jl[keep].astype(xp.int32), val.astype(xp.float32) if f32 else val, diag, b
 
     def matvec(self, offsets, col, val, diag, v, out):  # noqa: ANN001, ANN201
         """out = diag v + (offsets, col, val) v."""
