@@ -27,10 +27,44 @@ so a circle of radius R gives kappa = 1/R. a_i = sigma kappa_i grad c_i / rho on
 valid normal. Liquid-liquid pairs only, as for the potential (no wetting).
 Not a sum of antisymmetric pair forces: momentum is conserved only as far as the discrete surface
 integral of kappa grad c vanishes.
+
+Where that curvature goes wrong (``csf_form=curvature``; benchmarks/RESULTS.md, 2026-12-14): the
+divergence itself is right (fed the exact radial normals it gives kappa r = 1.08, 1.04, 1.02 in the
+outer layer at R/l0 = 10, 20, 40), the estimated normals are not: the outer layer, which carries 0.8
+of |grad c|, has kappa r = 1.15, 1.11, 1.16, not converging with R, and a rough surface reads convex
+(a jittered flat lattice: mean kappa l0 = 0.0016 at a jitter of 0.05 l0, 0.0065 at 0.1 l0), an error
+of fixed size in 1/l0, so of relative size growing with R/l0 (the |grad c|-weighted kappa R of a
+lattice disk with 0.1 l0 jitter: 1.32, 1.29, 1.48).
+
+``csf_form=stress`` (the default) takes no curvature at all. The surface stress
+
+    T = sigma |grad c| (I - nhat nhat)      (Lafaurie et al. 1994),  f = div T,
+
+is a tension sigma along the surface band (its integral through a flat surface is sigma), and
+div T = sigma kappa grad c for a thin band: the force comes out of the band's geometry, its total on
+a curved piece of surface is the tension pulling at the piece's ends. Discretised as antisymmetric
+pairs,
+
+    f_i = B D sum_j (T_i + T_j) . (x_j - x_i) h(r_ij),   h(r) = (r/re)(1 - r/re)^2,
+
+so that the pair (i, j) pushes j exactly as hard as it pushes i: the total force on the drop is
+round-off. D = d / sum_lattice r^2 h makes the sum a divergence (sum_j dx dx h = I/D). nhat is
+grad c_i/|grad c_i| itself (T_i . grad c_i = 0). T is kept only where the averaged normal is valid
+(as above): raw grad c in a disordered interior reaches 0.36/l0, and its stress gives interior forces
+of the order of the surface force. The pair weight is not that of grad c (s/r, largest at r -> 0):
+with it a tension along the surface pulls close pairs together harder than far ones, the tensile
+instability (R/l0 = 10: 102 particles ejected); dx h grows with r up to re/2 = 1.55 l0, beyond the
+nearest neighbours. In the surface band half the neighbourhood is missing, so the pairs across a
+cut normal to a flat surface carry only 1/B = 0.724 (2D; 3D 0.739) of the tension sigma: B
+(``tension_normalisation``, a flat-lattice constant like A, no drop in it) makes the flat surface's
+tension sigma (the left half of a free slab is pulled by 2 sigma, tests/test_csf.py). A lattice disk
+then gets an inward force per length of 0.98-0.99 sigma/R at R/l0 = 10, 20, 40, 0.965-1.00 with a
+jitter of up to 0.1 l0; the force reaches 5 l0 into the drop (the band plus the pair range).
 """
 
 from __future__ import annotations
 
+import itertools
 from functools import cache
 from typing import Any
 
@@ -53,12 +87,58 @@ def colour_normalisation(dim: int, re: float) -> float:
     return 2.0 * dim / float((r * smooth_weight(r, re)).sum())
 
 
+def stress_weight(r: Any, re: float, xp: Any = np) -> Any:
+    """h(r) = (r/re)(1 - r/re)^2 for r < re: the stress pairs' dx h(r) grows with r up to re/2, so a
+    tension along the surface pulls nearest neighbours (r ~ l0 < re/2) apart less than farther ones
+    (no tensile clumping, which the weight s/r of grad c, largest at r -> 0, invites)."""
+    q = r / re
+    return xp.where(r < re, q * (1.0 - q) ** 2, 0.0)
+
+
+@cache
+def divergence_normalisation(dim: int, re: float) -> float:
+    """D = d / sum_j r_j^2 h(r_j) over a unit lattice: D sum_j dx dx h = I, a divergence."""
+    r = lattice_distances(dim, re)
+    return dim / float((r * r * stress_weight(r, re)).sum())
+
+
+@cache
+def tension_normalisation(dim: int, re: float, threshold: float) -> float:
+    """B = 1 / (tension that the stress pairs carry across a cut normal to a flat lattice surface,
+    per sigma): the layers' |grad c| and valid normals as the stage computes them (re, threshold in
+    l0). A particle at depth k (0: the outer layer) pairs with the lattice offsets (a, .., b) whose
+    depth k - b is liquid; a pair with a > 0 crosses a cut at x = 0 from a of the k row's columns."""
+    k = int(np.ceil(re)) + 1
+    offs = np.array(list(itertools.product(range(-k, k + 1), repeat=dim)), dtype=np.float64)
+    r = np.sqrt((offs * offs).sum(axis=1))
+    keep = (r > 0) & (r < re)
+    offs, r = offs[keep], r[keep]
+    s = smooth_weight(r, re)
+    A = colour_normalisation(dim, re)
+    b = offs[:, -1]  # along the outward normal
+    depth = np.arange(4 * k)
+    nb_depth = depth[:, None] - b[None, :]
+    liquid = nb_depth >= 0
+    jd = np.clip(nb_depth, 0, len(depth) - 1).astype(int)
+    g = np.abs(A * (liquid * (b * s / r)[None, :]).sum(axis=1))  # |grad c| of each layer
+    m = (g + (liquid * s[None, :] * g[jd]).sum(axis=1)) / (1.0 + (liquid * s[None, :]).sum(axis=1))
+    w = np.where(m > threshold, g, 0.0)
+    a = offs[:, 0]
+    cross = a > 0
+    h = divergence_normalisation(dim, re) * stress_weight(r, re)
+    tau = (liquid[:, cross] * (w[:, None] + w[jd[:, cross]]) * (a[cross] ** 2 * h[cross])).sum()
+    return 1.0 / float(tau)
+
+
 class ContinuumSurfaceForce(SurfaceForce):
     def __init__(self, params: dict) -> None:
         super().__init__(params)
         l0 = self.l0
         self.A = colour_normalisation(self.dim, self.re / l0) / l0
         self.threshold = float(params.get("csf_threshold", 0.15)) / l0
+        self.form = str(params.get("csf_form", "stress"))
+        self.D = divergence_normalisation(self.dim, self.re / l0) / l0**2
+        self.B = tension_normalisation(self.dim, self.re / l0, self.threshold * l0)
 
     def colour_gradient(self, ctx: StageContext) -> tuple[Any, Any, Any]:
         """grad c of every fluid particle (1/m), the liquid-pair mask and the weight s it used."""
@@ -69,16 +149,21 @@ class ContinuumSurfaceForce(SurfaceForce):
         g = self.A * ctx.backend.segment_sum(ctx.i, ctx.dx * (s / rs)[:, None], ctx.n_fluid)
         return g, ok, s
 
-    def curvature(self, ctx: StageContext) -> tuple[Any, Any, Any]:
-        """kappa (1/m, > 0 where the liquid is convex; 0 without a valid normal), grad c, valid."""
+    def averaged_normal(self, ctx: StageContext, g: Any, ok: Any, s: Any) -> tuple[Any, Any, Any]:
+        """grad c averaged once with the weight s, its magnitude and the valid mask; local j indices."""
         bk, xp = ctx.backend, ctx.backend.xp
-        g, ok, s = self.colour_gradient(ctx)
         jl = xp.where(ok, ctx.j - ctx.fluid.start, 0)
         m = (g + bk.segment_sum(ctx.i, g[jl] * s[:, None], ctx.n_fluid)) / (
             1.0 + bk.segment_sum(ctx.i, s, ctx.n_fluid)
         )[:, None]
         mag = xp.sqrt((m * m).sum(axis=1))
-        valid = mag > self.threshold
+        return m, mag, mag > self.threshold, jl
+
+    def curvature(self, ctx: StageContext) -> tuple[Any, Any, Any]:
+        """kappa (1/m, > 0 where the liquid is convex; 0 without a valid normal), grad c, valid."""
+        bk, xp = ctx.backend, ctx.backend.xp
+        g, ok, s = self.colour_gradient(ctx)
+        m, mag, valid, jl = self.averaged_normal(ctx, g, ok, s)
         nhat = xp.where(valid[:, None], m / xp.maximum(mag, 1e-300)[:, None], 0.0)
         su = xp.where(valid[ctx.i] & valid[jl], s, 0.0)
         dx = ctx.dx
@@ -92,7 +177,30 @@ class ContinuumSurfaceForce(SurfaceForce):
         kappa = xp.where(has, -(self.dim - 1) * num / xp.where(has, den, 1.0), 0.0)
         return kappa, g, has
 
+    def stress_acceleration(self, ctx: StageContext) -> Any:
+        """B (A/2) sigma/rho sum_j (T_i + T_j) . dx s/r with T = |grad c| (I - nhat nhat) where valid."""
+        bk, xp = ctx.backend, ctx.backend.xp
+        g, ok, s = self.colour_gradient(ctx)
+        _, _, valid, jl = self.averaged_normal(ctx, g, ok, s)
+        gm = xp.sqrt((g * g).sum(axis=1))
+        w = xp.where(valid, gm, 0.0)
+        nhat = g / xp.maximum(gm, 1e-300)[:, None]
+        dx = ctx.dx
+        ni, nj = nhat[ctx.i], nhat[jl]
+        wi, wj = w[ctx.i], xp.where(ok, w[jl], 0.0)
+        # (T_i + T_j) . dx without d x d tensors; s = 0 on the pairs that are not liquid-liquid
+        tdx = (
+            (wi + wj)[:, None] * dx
+            - (wi * (ni * dx).sum(axis=1))[:, None] * ni
+            - (wj * (nj * dx).sum(axis=1))[:, None] * nj
+        )
+        h = xp.where(ok, stress_weight(ctx.r, self.re, xp), 0.0)
+        coef = self.D * self.B * self.sigma / self.rho
+        return coef * bk.segment_sum(ctx.i, tdx * h[:, None], ctx.n_fluid)
+
     def acceleration(self, ctx: StageContext) -> Any:
         # no fused kernel: pair-sized xp expressions on every backend (ctx.dx is built on demand)
+        if self.form == "stress":
+            return self.stress_acceleration(ctx)
         kappa, g, _ = self.curvature(ctx)
         return (self.sigma / self.rho) * kappa[:, None] * g

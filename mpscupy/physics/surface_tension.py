@@ -40,6 +40,15 @@ PARAMS = (
         choices=("potential", "csf"),
     ),
     Param(
+        "csf_form",
+        "stress",
+        str,
+        "csf: 'stress': divergence of the surface stress sigma (I - n n) |grad c| by antisymmetric pairs "
+        "(no curvature; momentum conserved); 'curvature': sigma kappa grad c with kappa = -div n "
+        "(2026-12-13, curvature 10-20% high on a lattice disk, more with particle disorder)",
+        choices=("stress", "curvature"),
+    ),
+    Param(
         "csf_threshold",
         0.15,
         float,
