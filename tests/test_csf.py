@@ -41,7 +41,7 @@ def test_lattice_disk_curvature_and_laplace_force(backend, jitter):
     R, l0 = 1e-3, 1e-4
     x = make_case("droplet", dim=2, R=R, l0=l0).build().position
     x = x + np.random.default_rng(0).normal(0, jitter * l0, x.shape)
-    kappa, g, has, a, p = csf(backend, x, csf_form="curvature")
+    kappa, g, has, a, p = csf(backend, x)
     rr = np.linalg.norm(x, axis=1)
     assert (kappa * rr)[has].mean() == pytest.approx(1.0, abs=0.2)
     inward = -(a * x / np.maximum(rr, l0)[:, None]).sum(axis=1) * p["rho"] * l0**2
@@ -63,12 +63,11 @@ def disk(R_l0, jitter, dim=2):
 @pytest.mark.parametrize("R_l0", [10, 20])
 @pytest.mark.parametrize("jitter", [0.0, 0.05])
 def test_stress_form_laplace_force_and_momentum(backend, R_l0, jitter):
-    # the default csf_form=stress: inward force per length of outline within 6% of sigma/R (the
+    # csf_form=stress: inward force per length of outline within 6% of sigma/R (the
     # curvature form is 11-18% high here, tests above); the total force is round-off (antisymmetric
     # pairs; the curvature form leaves 1-4% of 2 pi sigma with jitter); nothing deeper than 6 l0
     x, R, l0 = disk(R_l0, jitter)
-    _, _, _, a, p = csf(backend, x, R=R, l0=l0)
-    assert p["csf_form"] == "stress"
+    _, _, _, a, p = csf(backend, x, R=R, l0=l0, csf_form="stress")
     rr = np.linalg.norm(x, axis=1)
     f = a * p["rho"] * l0**2  # force per particle (per unit depth)
     inward = -(f * x / rr[:, None]).sum(axis=1).sum() / (2 * np.pi * R)
@@ -86,7 +85,7 @@ def test_stress_form_sphere_tension():
     x, R, l0 = disk(8, 0.0, dim=3)
     from mpscupy.backends import get_backend
 
-    _, _, _, a, p = csf(get_backend("numpy"), x, dim=3, R=R, l0=l0)
+    _, _, _, a, p = csf(get_backend("numpy"), x, dim=3, R=R, l0=l0, csf_form="stress")
     f = a * p["rho"] * l0**3
     assert -f[x[:, 2] > 0, 2].sum() == pytest.approx(2 * np.pi * (R - l0) * p["sigma"], rel=0.05)
     assert np.abs(f.sum(axis=0)).max() < 1e-12 * 2 * np.pi * R * p["sigma"]
@@ -95,13 +94,13 @@ def test_stress_form_sphere_tension():
 def test_tension_normalisation_flat_slab(backend):
     # the pairs across a cut normal to a flat surface carry the tension sigma: the left half of a
     # slab, both of whose faces are free, is pulled right by 2 sigma (one per face); B is a
-    # flat-lattice constant (1/B = 0.724 in 2D at re_st = 3.1)
+    # flat-lattice constant (1/B = 0.706 in 2D at re_st = 3.1)
     from mpscupy.physics.csf import tension_normalisation
 
-    assert 1 / tension_normalisation(2, 3.1, 0.15) == pytest.approx(0.724, abs=0.001)
+    assert 1 / tension_normalisation(2, 3.1, 0.15) == pytest.approx(0.706, abs=0.001)
     l0 = 1e-4
     g = np.stack(np.meshgrid(np.arange(40), np.arange(14), indexing="ij"), -1).reshape(-1, 2) * l0
-    _, _, _, a, p = csf(backend, g)
+    _, _, _, a, p = csf(backend, g, csf_form="stress")
     f = a * p["rho"] * l0**2
     # the slab's ends (x = 0 and 39 l0) are free too, but their tension is along y
     left = g[:, 0] < 19.5 * l0

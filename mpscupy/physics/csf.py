@@ -36,7 +36,7 @@ of |grad c|, has kappa r = 1.15, 1.11, 1.16, not converging with R, and a rough 
 of fixed size in 1/l0, so of relative size growing with R/l0 (the |grad c|-weighted kappa R of a
 lattice disk with 0.1 l0 jitter: 1.32, 1.29, 1.48).
 
-``csf_form=stress`` (the default) takes no curvature at all. The surface stress
+``csf_form=stress`` (experimental, not the default) takes no curvature at all. The surface stress
 
     T = sigma |grad c| (I - nhat nhat)      (Lafaurie et al. 1994),  f = div T,
 
@@ -45,7 +45,7 @@ div T = sigma kappa grad c for a thin band: the force comes out of the band's ge
 a curved piece of surface is the tension pulling at the piece's ends. Discretised as antisymmetric
 pairs,
 
-    f_i = B D sum_j (T_i + T_j) . (x_j - x_i) h(r_ij),   h(r) = (r/re)(1 - r/re)^2,
+    f_i = B D sum_j (T_i + T_j) . (x_j - x_i) h(r_ij),   h(r) = (r/re)^2 (1 - r/re)^2,
 
 so that the pair (i, j) pushes j exactly as hard as it pushes i: the total force on the drop is
 round-off. D = d / sum_lattice r^2 h makes the sum a divergence (sum_j dx dx h = I/D). nhat is
@@ -53,12 +53,16 @@ grad c_i/|grad c_i| itself (T_i . grad c_i = 0). T is kept only where the averag
 (as above): raw grad c in a disordered interior reaches 0.36/l0, and its stress gives interior forces
 of the order of the surface force. The pair weight is not that of grad c (s/r, largest at r -> 0):
 with it a tension along the surface pulls close pairs together harder than far ones, the tensile
-instability (R/l0 = 10: 102 particles ejected); dx h grows with r up to re/2 = 1.55 l0, beyond the
-nearest neighbours. In the surface band half the neighbourhood is missing, so the pairs across a
-cut normal to a flat surface carry only 1/B = 0.724 (2D; 3D 0.739) of the tension sigma: B
+instability (R/l0 = 10: 102 particles ejected); dx h grows with r up to 3 re/5 = 1.86 l0, beyond
+the nearest neighbours (with (r/re)(1 - r/re)^2, peak at 1.55 l0, R/l0 = 20 still blows up; with
+this one the resting drop at R/l0 = 20 has a kinetic energy of 1% of its surface energy, 150 times
+the curvature form's, and the square and the ellipse at R/l0 = 20 blow up after about one period:
+the instability is slowed, not gone; hence not the default).
+In the surface band half the neighbourhood is missing, so the pairs across a
+cut normal to a flat surface carry only 1/B = 0.706 (2D) of the tension sigma: B
 (``tension_normalisation``, a flat-lattice constant like A, no drop in it) makes the flat surface's
 tension sigma (the left half of a free slab is pulled by 2 sigma, tests/test_csf.py). A lattice disk
-then gets an inward force per length of 0.98-0.99 sigma/R at R/l0 = 10, 20, 40, 0.965-1.00 with a
+then gets an inward force per length of 0.98-1.00 sigma/R at R/l0 = 10, 20, 40, 0.97-1.00 with a
 jitter of up to 0.1 l0; the force reaches 5 l0 into the drop (the band plus the pair range).
 """
 
@@ -88,11 +92,12 @@ def colour_normalisation(dim: int, re: float) -> float:
 
 
 def stress_weight(r: Any, re: float, xp: Any = np) -> Any:
-    """h(r) = (r/re)(1 - r/re)^2 for r < re: the stress pairs' dx h(r) grows with r up to re/2, so a
-    tension along the surface pulls nearest neighbours (r ~ l0 < re/2) apart less than farther ones
-    (no tensile clumping, which the weight s/r of grad c, largest at r -> 0, invites)."""
+    """h(r) = (r/re)^2 (1 - r/re)^2 for r < re: the stress pairs' dx h(r) grows with r up to 3 re/5,
+    so a tension along the surface pulls close pairs together less than far ones (the weight s/r of
+    grad c, largest at r -> 0, invites tensile clumping; (r/re)(1 - r/re)^2 still blows up at
+    R/l0 = 20)."""
     q = r / re
-    return xp.where(r < re, q * (1.0 - q) ** 2, 0.0)
+    return xp.where(r < re, q * q * (1.0 - q) ** 2, 0.0)
 
 
 @cache
@@ -136,7 +141,7 @@ class ContinuumSurfaceForce(SurfaceForce):
         l0 = self.l0
         self.A = colour_normalisation(self.dim, self.re / l0) / l0
         self.threshold = float(params.get("csf_threshold", 0.15)) / l0
-        self.form = str(params.get("csf_form", "stress"))
+        self.form = str(params.get("csf_form", "curvature"))
         self.D = divergence_normalisation(self.dim, self.re / l0) / l0**2
         self.B = tension_normalisation(self.dim, self.re / l0, self.threshold * l0)
 

@@ -41,11 +41,11 @@ PARAMS = (
     ),
     Param(
         "csf_form",
-        "stress",
+        "curvature",
         str,
-        "csf: 'stress': divergence of the surface stress sigma (I - n n) |grad c| by antisymmetric pairs "
-        "(no curvature; momentum conserved); 'curvature': sigma kappa grad c with kappa = -div n "
-        "(2026-12-13, curvature 10-20% high on a lattice disk, more with particle disorder)",
+        "csf: 'curvature': sigma kappa grad c with kappa = -div n (curvature 10-20% high on a lattice "
+        "disk); 'stress': divergence of the surface stress sigma (I - n n) |grad c| by antisymmetric "
+        "pairs (no curvature, momentum exact; unstable at R/l0 = 20: benchmarks/RESULTS.md 2026-12-14)",
         choices=("stress", "curvature"),
     ),
     Param(
