@@ -72,6 +72,8 @@ FACTORS = {
     # a scatter probe: dt 0.5% smaller changes nothing physical, so how much the errors move
     # is the run-to-run scatter of these (chaotic) particle flows
     "cfl": [0.199],
+    # the PPE's off-diagonal values rounded to float32 (the GPU's cheaper SpMV)
+    "ppe_values": ["float32"],
 }
 HYDRO_T_END = 2.0
 ERRORS = {
@@ -211,7 +213,7 @@ def plot(rows: list[dict], path: Path = PNG) -> None:
     panels = sorted({(r["case"], r["error_name"]) for r in rows}, key=lambda p: (p[0] != "hydrostatic-2d", p))
     if not panels:
         return
-    colours = {"defaults": "k", "rtol": "C0", "solver": "C1", "re_lap": "C2", "t_end": "C3", "cfl": "C5"}
+    colours = {"defaults": "k", "rtol": "C0", "solver": "C1", "re_lap": "C2", "t_end": "C3", "cfl": "C5", "ppe_values": "C4"}
     markers = ["o", "s", "^", "D", "v"]
     fig, axs = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.4), squeeze=False)
     for ax, (case, err) in zip(axs[0], panels):
@@ -255,7 +257,7 @@ def table(rows: list[dict]) -> str:
     for r in latest(rows):
         key = (r["case"], int(r["resolution"]), r["varied"], r["value"])
         by.setdefault(key, {})[r["error_name"]] = r
-    order = {"defaults": 0, "cfl": 1, "rtol": 2, "solver": 3, "re_lap": 4, "t_end": 5}
+    order = {"defaults": 0, "cfl": 1, "rtol": 2, "solver": 3, "re_lap": 4, "t_end": 5, "ppe_values": 6}
     lines = [
         "| case | resolution | varied | solver | rtol | re_lap | error(s) | wall [s] | cpu [s] | steps "
         "| iterations/step |",
