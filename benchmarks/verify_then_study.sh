@@ -11,7 +11,7 @@
 # STUDY_WORKERS=3 for all six) at d/l0 = 15 on STUDY_WORKERS workers sharing the GPU (default 2);
 # cases completed in an earlier call and carried back as .carry_study/ are skipped;
 # a failing kernel test makes it run from .perf/base instead. Everything comes back under $OUT
-# (a/ kernels, c/ compare, b/ the sweep log and study.tgz without particles.h5).
+# (a/ kernels, c/ compare, f/ the float32-values step, b/ the sweep log and study.tgz without particles.h5).
 set -u
 T0=$(date +%s); O=$OUT
 OUT=$O/a STAGES=kernels KTEST_TIMEOUT=100 bash benchmarks/gpu_run.sh > /tmp/a.log 2>&1
@@ -20,6 +20,11 @@ OUT=$O/c STAGES=compare COMPARE_DIR=$PWD/.perf/base CMP_TESTS=0 CMP_TIMEOUT=${CM
   CMP_ARGS='--case impinging-jets:preset=paper,jet_length=0.045 --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15' \
   bash benchmarks/gpu_run.sh > /tmp/c.log 2>&1
 grep -v "^-r\|^total\|^d" /tmp/c.log | tail -14
+# this tree only: the same case with the float32 PPE values (an option the known-good tree lacks)
+OUT=$O/f STAGES=steps STEP_TIMEOUT=${F32_TIMEOUT:-50} STEP_ARGS="--case impinging-jets:preset=paper,jet_length=0.045,ppe_values=float32 \
+  --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15 --label f32-$(cat .label 2>/dev/null | tr ' ' -)" \
+  bash benchmarks/gpu_run.sh > /tmp/f.log 2>&1
+grep -v "^-r\|^total\|^d" /tmp/f.log | tail -6
 TREE=$PWD
 if grep -qiE "failed|error" /tmp/k.log; then TREE=$PWD/.perf/base; echo "study from base"; fi
 left=$(( ${BUDGET:-300} - ($(date +%s) - T0) )); echo "left for the study: $left s"
