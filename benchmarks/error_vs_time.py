@@ -213,7 +213,15 @@ def plot(rows: list[dict], path: Path = PNG) -> None:
     panels = sorted({(r["case"], r["error_name"]) for r in rows}, key=lambda p: (p[0] != "hydrostatic-2d", p))
     if not panels:
         return
-    colours = {"defaults": "k", "rtol": "C0", "solver": "C1", "re_lap": "C2", "t_end": "C3", "cfl": "C5", "ppe_values": "C4"}
+    colours = {
+        "defaults": "k",
+        "rtol": "C0",
+        "solver": "C1",
+        "re_lap": "C2",
+        "t_end": "C3",
+        "cfl": "C5",
+        "ppe_values": "C4",
+    }
     markers = ["o", "s", "^", "D", "v"]
     fig, axs = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.4), squeeze=False)
     for ax, (case, err) in zip(axs[0], panels):
