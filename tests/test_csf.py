@@ -6,7 +6,7 @@ import pytest
 from mpscupy.neighbors import find_pairs
 from mpscupy.physics import build_stages
 from mpscupy.physics.base import StageContext
-from mpscupy.physics.csf import ContinuumSurfaceForce
+from mpscupy.physics.csf import ContinuumSurfaceForce, band_tensions
 from mpscupy.physics.surface_tension import SurfaceTension
 from mpscupy.scenes import make_case
 
@@ -63,19 +63,23 @@ def disk(R_l0, jitter, dim=2):
 @pytest.mark.parametrize("R_l0", [10, 20])
 @pytest.mark.parametrize("jitter", [0.0, 0.05])
 def test_stress_form_laplace_force_and_momentum(backend, R_l0, jitter):
-    # csf_form=stress: inward force per length of outline within 6% of sigma/R (the
-    # curvature form is 11-18% high here, tests above); the total force is round-off (antisymmetric
-    # pairs; the curvature form leaves 1-4% of 2 pi sigma with jitter); nothing deeper than 6 l0
+    # csf_form=stress: inward force per length of outline within 6% of tau_t sigma/R, tau_t the
+    # tangential band stress, tau_t/(tau_t - tau_n) = 1.34 sigma (the pressure inside balances
+    # tau_t - tau_n = sigma: the band's normal stress tau_n is held by the band's own pressure);
+    # the total force is round-off (antisymmetric pairs; the curvature form leaves 1-4% of
+    # 2 pi sigma with jitter); nothing deeper than 6 l0
     x, R, l0 = disk(R_l0, jitter)
     _, _, _, a, p = csf(backend, x, R=R, l0=l0, csf_form="stress")
+    tau_t, tau_n = band_tensions(2, p["re_st"], 0.15)
+    ts = p["sigma"] * tau_t / (tau_t - tau_n)
     rr = np.linalg.norm(x, axis=1)
     f = a * p["rho"] * l0**2  # force per particle (per unit depth)
     inward = -(f * x / rr[:, None]).sum(axis=1).sum() / (2 * np.pi * R)
-    assert inward == pytest.approx(p["sigma"] / R, rel=0.06)
+    assert inward == pytest.approx(ts / R, rel=0.06)
     assert np.abs(f.sum(axis=0)).max() < 1e-12 * 2 * np.pi * p["sigma"]
     assert np.abs(a[rr < R - 6 * l0]).max() == 0.0
-    # the upper half is pulled down by the tension at its two ends: 2 sigma, whatever the curvature
-    assert -f[x[:, 1] > 0, 1].sum() == pytest.approx(2 * p["sigma"], rel=0.06)
+    # the upper half is pulled down by the tension at its two ends: 2 tau_t, whatever the curvature
+    assert -f[x[:, 1] > 0, 1].sum() == pytest.approx(2 * ts, rel=0.06)
 
 
 def test_stress_form_sphere_tension():
@@ -86,25 +90,30 @@ def test_stress_form_sphere_tension():
     from mpscupy.backends import get_backend
 
     _, _, _, a, p = csf(get_backend("numpy"), x, dim=3, R=R, l0=l0, csf_form="stress")
+    tau_t, tau_n = band_tensions(3, p["re_st"], 0.15)
+    ts = p["sigma"] * tau_t / (tau_t - tau_n)  # tangential band stress, 1.57 sigma in 3D
     f = a * p["rho"] * l0**3
-    assert -f[x[:, 2] > 0, 2].sum() == pytest.approx(2 * np.pi * (R - l0) * p["sigma"], rel=0.05)
+    assert -f[x[:, 2] > 0, 2].sum() == pytest.approx(2 * np.pi * (R - l0) * ts, rel=0.05)
     assert np.abs(f.sum(axis=0)).max() < 1e-12 * 2 * np.pi * R * p["sigma"]
 
 
 def test_tension_normalisation_flat_slab(backend):
-    # the pairs across a cut normal to a flat surface carry the tension sigma: the left half of a
-    # slab, both of whose faces are free, is pulled right by 2 sigma (one per face); B is a
-    # flat-lattice constant (1/B = 0.706 in 2D at re_st = 3.1)
+    # the pairs across a cut normal to a flat surface carry the tangential band stress tau_t, the
+    # pairs across cuts parallel to it tau_n, and tau_t - tau_n = sigma (Kirkwood-Buff): the left
+    # half of a slab, both of whose faces are free, is pulled right by 2 tau_t (one per face); B is a
+    # flat-lattice constant (1/B = 0.422 in 2D at re_st = 3.1, tau_n/tau_t = 0.25)
     from mpscupy.physics.csf import tension_normalisation
 
-    assert 1 / tension_normalisation(2, 3.1, 0.15) == pytest.approx(0.706, abs=0.001)
+    assert 1 / tension_normalisation(2, 3.1, 0.15) == pytest.approx(0.422, abs=0.001)
+    tau_t, tau_n = band_tensions(2, 3.1, 0.15)
+    assert tau_n / tau_t == pytest.approx(0.251, abs=0.001)
     l0 = 1e-4
     g = np.stack(np.meshgrid(np.arange(40), np.arange(14), indexing="ij"), -1).reshape(-1, 2) * l0
     _, _, _, a, p = csf(backend, g, csf_form="stress")
     f = a * p["rho"] * l0**2
     # the slab's ends (x = 0 and 39 l0) are free too, but their tension is along y
     left = g[:, 0] < 19.5 * l0
-    assert f[left, 0].sum() == pytest.approx(2 * p["sigma"], rel=1e-6)
+    assert f[left, 0].sum() == pytest.approx(2 * p["sigma"] * tau_t / (tau_t - tau_n), rel=1e-6)
 
 
 def test_flat_surface_has_no_force(backend):
@@ -120,3 +129,22 @@ def test_flat_surface_has_no_force(backend):
     assert np.all(grad[top, 1] < 0)
     col = np.isclose(g[:, 0], 15 * l0) & (g[:, 1] > 5 * l0)  # the upper surface only
     assert -grad[col, 1].sum() * l0 == pytest.approx(1.0, abs=1e-9)
+
+
+def test_stress_form_pulls_a_lifted_particle_back(backend):
+    # a particle lifted 0.1 l0 out of a flat surface is pulled back like a bead on a string under
+    # the band's tangential stress tau_t, 2 tau_t delta / l0 (0.96 of it): the stress pairs are
+    # central. With (T_i + T_j) . dx, a pull along the surface whatever the pair's direction, it was
+    # pushed out (+0.01 of 2 sigma delta / l0), and
+    # the surface band of a drop at R/l0 = 20 roughened and broke up (benchmarks/RESULTS.md)
+    l0, d = 1e-4, 0.1
+    g = np.stack(np.meshgrid(np.arange(40), np.arange(14), indexing="ij"), -1).reshape(-1, 2) * l0
+    k = int(np.flatnonzero(np.isclose(g[:, 0], 20 * l0) & np.isclose(g[:, 1], 13 * l0))[0])
+    x = g.astype(float)
+    x[k, 1] += d * l0
+    _, _, _, a, p = csf(backend, x, csf_form="stress")
+    f = a * p["rho"] * l0**2
+    tau_t, tau_n = band_tensions(2, p["re_st"], 0.15)
+    ts = p["sigma"] * tau_t / (tau_t - tau_n)
+    assert -f[k, 1] / (2 * ts * d) == pytest.approx(1.0, abs=0.1)
+    assert np.abs(f.sum(axis=0)).max() < 1e-12 * p["sigma"]

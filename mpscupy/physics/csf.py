@@ -36,34 +36,43 @@ of |grad c|, has kappa r = 1.15, 1.11, 1.16, not converging with R, and a rough 
 of fixed size in 1/l0, so of relative size growing with R/l0 (the |grad c|-weighted kappa R of a
 lattice disk with 0.1 l0 jitter: 1.32, 1.29, 1.48).
 
-``csf_form=stress`` (experimental, not the default) takes no curvature at all. The surface stress
+``csf_form=stress`` (not the default) takes no curvature at all. The surface stress
 
     T = sigma |grad c| (I - nhat nhat)      (Lafaurie et al. 1994),  f = div T,
 
 is a tension sigma along the surface band (its integral through a flat surface is sigma), and
 div T = sigma kappa grad c for a thin band: the force comes out of the band's geometry, its total on
 a curved piece of surface is the tension pulling at the piece's ends. Discretised as antisymmetric
-pairs,
+central pairs,
 
-    f_i = B D sum_j (T_i + T_j) . (x_j - x_i) h(r_ij),   h(r) = (r/re)^2 (1 - r/re)^2,
+    f_i = B D sum_j (x_j - x_i) [dx . (T_i + T_j) . dx / r_ij^2] h(r_ij),   h(r) = (r/re)^2 (1 - r/re)^2,
 
-so that the pair (i, j) pushes j exactly as hard as it pushes i: the total force on the drop is
-round-off. D = d / sum_lattice r^2 h makes the sum a divergence (sum_j dx dx h = I/D). nhat is
-grad c_i/|grad c_i| itself (T_i . grad c_i = 0). T is kept only where the averaged normal is valid
-(as above): raw grad c in a disordered interior reaches 0.36/l0, and its stress gives interior forces
-of the order of the surface force. The pair weight is not that of grad c (s/r, largest at r -> 0):
-with it a tension along the surface pulls close pairs together harder than far ones, the tensile
-instability (R/l0 = 10: 102 particles ejected); dx h grows with r up to 3 re/5 = 1.86 l0, beyond
-the nearest neighbours (with (r/re)(1 - r/re)^2, peak at 1.55 l0, R/l0 = 20 still blows up; with
-this one the resting drop at R/l0 = 20 has a kinetic energy of 1% of its surface energy, 150 times
-the curvature form's, and the square and the ellipse at R/l0 = 20 blow up after about one period:
-the instability is slowed, not gone; hence not the default).
-In the surface band half the neighbourhood is missing, so the pairs across a
-cut normal to a flat surface carry only 1/B = 0.706 (2D) of the tension sigma: B
-(``tension_normalisation``, a flat-lattice constant like A, no drop in it) makes the flat surface's
-tension sigma (the left half of a free slab is pulled by 2 sigma, tests/test_csf.py). A lattice disk
-then gets an inward force per length of 0.98-1.00 sigma/R at R/l0 = 10, 20, 40, 0.97-1.00 with a
-jitter of up to 0.1 l0; the force reaches 5 l0 into the drop (the band plus the pair range).
+so that the pair (i, j) pushes j exactly as hard as it pushes i (the total force on the drop is
+round-off), along the pair's own direction: the tension that T puts on the pair's line. Central
+pairs are what keep the band stable. With the non-central (T_i + T_j) . dx (each pair pulling along
+the surface, whatever its direction; the first form, 2026-12-14) a particle lifted out of a flat
+surface felt no pull back (+0.01 of a string's 2 sigma delta/l0, outwards), the band of a drop at
+R/l0 = 20 roughened and the drop broke up (261 particles ejected); central pairs pull it back with
+0.96 of the string force (tests/test_csf.py) and the drop holds (benchmarks/RESULTS.md). The
+central sum is the divergence of c (tr T I + 2 T) rather than of T (an isotropic fourth moment):
+the band carries, besides the tension along the surface (tau_t), one across it (tau_n, 0.25 tau_t
+in 2D, 0.36 in 3D on the flat lattice), which pulls the outer layer onto the inner ones and is held
+by the band's own pressure. The pressure jump across a curved surface balances the difference
+(Kirkwood-Buff), so B makes tau_t - tau_n = sigma: with B set from tau_t alone the drop at
+R/l0 = 20 held together but had 0.73 sigma/R inside and 1.14 of the n = 2 period, i.e. a tension of
+0.75 sigma, as tau_t/(tau_t - tau_n) = 1.34 predicts. (Removing the isotropic part instead,
+T - tr T I/(d + 2), makes the normal pairs repel, and the drop broke up again.)
+nhat is grad c_i/|grad c_i| itself (T_i . grad c_i = 0). T is kept only where the averaged normal is
+valid (as above): raw grad c in a disordered interior reaches 0.36/l0, and its stress gives interior
+forces of the order of the surface force. The pair weight is not that of grad c (s/r, largest at
+r -> 0): with it a tension pulls close pairs together harder than far ones (non-central form,
+R/l0 = 10: 102 particles ejected); dx h grows with r up to 3 re/5 = 1.86 l0, beyond the nearest
+neighbours. D = d / sum_lattice r^2 h (sum_j dx dx h = I/D).
+B (``tension_normalisation``, from ``band_tensions``: a flat-lattice constant like A, no drop in
+it, 1/B = 0.422 in 2D, 0.392 in 3D) makes the left half of a free slab pulled by 2 tau_t =
+2.67 sigma (2D; tests/test_csf.py). A lattice disk gets an inward force per length of 0.98-1.00
+tau_t/R at R/l0 = 10, 20, 40, 0.99-1.03 with a jitter of up to 0.1 l0; the force reaches 5 l0 into
+the drop (the band plus the pair range).
 """
 
 from __future__ import annotations
@@ -94,8 +103,8 @@ def colour_normalisation(dim: int, re: float) -> float:
 def stress_weight(r: Any, re: float, xp: Any = np) -> Any:
     """h(r) = (r/re)^2 (1 - r/re)^2 for r < re: the stress pairs' dx h(r) grows with r up to 3 re/5,
     so a tension along the surface pulls close pairs together less than far ones (the weight s/r of
-    grad c, largest at r -> 0, invites tensile clumping; (r/re)(1 - r/re)^2 still blows up at
-    R/l0 = 20)."""
+    grad c, largest at r -> 0, invites tensile clumping; with the non-central pairs of the first
+    stress form (r/re)(1 - r/re)^2 and this one still blew up at R/l0 = 20)."""
     q = r / re
     return xp.where(r < re, q * q * (1.0 - q) ** 2, 0.0)
 
@@ -107,12 +116,13 @@ def divergence_normalisation(dim: int, re: float) -> float:
     return dim / float((r * r * stress_weight(r, re)).sum())
 
 
-@cache
-def tension_normalisation(dim: int, re: float, threshold: float) -> float:
-    """B = 1 / (tension that the stress pairs carry across a cut normal to a flat lattice surface,
-    per sigma): the layers' |grad c| and valid normals as the stage computes them (re, threshold in
-    l0). A particle at depth k (0: the outer layer) pairs with the lattice offsets (a, .., b) whose
-    depth k - b is liquid; a pair with a > 0 crosses a cut at x = 0 from a of the k row's columns."""
+def band_tensions(dim: int, re: float, threshold: float) -> tuple[float, float]:
+    """(tau_t, tau_n): the tension along (t) and across (n) a flat lattice surface that the central
+    stress pairs carry per sigma (B = D = 1), integrated through the band: the layers' |grad c| and
+    valid normals as the stage computes them (re, threshold in l0). A particle at depth k (0: the
+    outer layer) pairs with the lattice offsets (a, .., b) whose depth k - b is liquid; a pair with
+    a > 0 crosses a cut at x = 0 from a of the k row's columns, one with b > 0 crosses b of the
+    cuts parallel to the surface, l0 apart."""
     k = int(np.ceil(re)) + 1
     offs = np.array(list(itertools.product(range(-k, k + 1), repeat=dim)), dtype=np.float64)
     r = np.sqrt((offs * offs).sum(axis=1))
@@ -129,10 +139,24 @@ def tension_normalisation(dim: int, re: float, threshold: float) -> float:
     m = (g + (liquid * s[None, :] * g[jd]).sum(axis=1)) / (1.0 + (liquid * s[None, :]).sum(axis=1))
     w = np.where(m > threshold, g, 0.0)
     a = offs[:, 0]
-    cross = a > 0
     h = divergence_normalisation(dim, re) * stress_weight(r, re)
-    tau = (liquid[:, cross] * (w[:, None] + w[jd[:, cross]]) * (a[cross] ** 2 * h[cross])).sum()
-    return 1.0 / float(tau)
+    # central pairs: dx . T . dx / r^2 = w |dx_t|^2 / r^2 for T = w (I - n n), dx_t the offset
+    # along the surface; its component across a cut a (b) times the pair's crossings a (b)
+    f = (offs[:, :-1] ** 2).sum(axis=1) / r**2 * h
+    out = []
+    for c in (a, b):
+        x = c > 0
+        out.append(float((liquid[:, x] * (w[:, None] + w[jd[:, x]]) * (f * c * c)[x]).sum()))
+    return out[0], out[1]
+
+
+@cache
+def tension_normalisation(dim: int, re: float, threshold: float) -> float:
+    """B = 1 / (tau_t - tau_n) (``band_tensions``): the mechanical surface tension, the integral of
+    the tangential less the normal stress through the band (Kirkwood-Buff), is sigma; it is what the
+    pressure jump sigma/R across a curved surface balances."""
+    tau_t, tau_n = band_tensions(dim, re, threshold)
+    return 1.0 / (tau_t - tau_n)
 
 
 class ContinuumSurfaceForce(SurfaceForce):
@@ -183,7 +207,8 @@ class ContinuumSurfaceForce(SurfaceForce):
         return kappa, g, has
 
     def stress_acceleration(self, ctx: StageContext) -> Any:
-        """B (A/2) sigma/rho sum_j (T_i + T_j) . dx s/r with T = |grad c| (I - nhat nhat) where valid."""
+        """B D sigma/rho sum_j dx (dx . (T_i + T_j) . dx / r^2) h, T = |grad c| (I - nhat nhat) where
+        valid: the tension of the pair along the pair's own direction."""
         bk, xp = ctx.backend, ctx.backend.xp
         g, ok, s = self.colour_gradient(ctx)
         _, _, valid, jl = self.averaged_normal(ctx, g, ok, s)
@@ -193,15 +218,14 @@ class ContinuumSurfaceForce(SurfaceForce):
         dx = ctx.dx
         ni, nj = nhat[ctx.i], nhat[jl]
         wi, wj = w[ctx.i], xp.where(ok, w[jl], 0.0)
-        # (T_i + T_j) . dx without d x d tensors; s = 0 on the pairs that are not liquid-liquid
-        tdx = (
-            (wi + wj)[:, None] * dx
-            - (wi * (ni * dx).sum(axis=1))[:, None] * ni
-            - (wj * (nj * dx).sum(axis=1))[:, None] * nj
-        )
+        # dx . (T_i + T_j) . dx / r^2, without d x d tensors; s = 0 on the pairs not liquid-liquid
+        r2 = xp.where(ok, ctx.r * ctx.r, 1.0)
+        ndx_i, ndx_j = (ni * dx).sum(axis=1), (nj * dx).sum(axis=1)
+        tt = (wi + wj) - (wi * ndx_i * ndx_i + wj * ndx_j * ndx_j) / r2
         h = xp.where(ok, stress_weight(ctx.r, self.re, xp), 0.0)
         coef = self.D * self.B * self.sigma / self.rho
-        return coef * bk.segment_sum(ctx.i, tdx * h[:, None], ctx.n_fluid)
+        # central pairs: each pulls along its own dx (a string's lateral stiffness)
+        return coef * bk.segment_sum(ctx.i, dx * (tt * h)[:, None], ctx.n_fluid)
 
     def acceleration(self, ctx: StageContext) -> Any:
         # no fused kernel: pair-sized xp expressions on every backend (ctx.dx is built on demand)

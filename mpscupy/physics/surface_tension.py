@@ -45,7 +45,7 @@ PARAMS = (
         str,
         "csf: 'curvature': sigma kappa grad c with kappa = -div n (curvature 10-20% high on a lattice "
         "disk); 'stress': divergence of the surface stress sigma (I - n n) |grad c| by antisymmetric "
-        "pairs (no curvature, momentum exact; unstable at R/l0 = 20: benchmarks/RESULTS.md 2026-12-14)",
+        "central pairs (no curvature, momentum exact; benchmarks/RESULTS.md 2026-12-14)",
         choices=("stress", "curvature"),
     ),
     Param(
