@@ -28,14 +28,19 @@ def weight(r: Any, re: float, l0: float, xp: Any = np) -> Any:
     return xp.where(r < re, re / rs - 1.0, 0.0)
 
 
-def lattice_distances(dim: int, reach: float, l0: float = 1.0) -> np.ndarray:
-    """Distances from one particle to every other point of a perfect square (2D) or cubic
+def lattice_offsets(dim: int, reach: float, l0: float = 1.0) -> np.ndarray:
+    """Offsets (M, dim) from one particle to every other point of a perfect square (2D) or cubic
     (3D) lattice of spacing ``l0`` within a cube of half-width ceil(reach / l0) + 1 spacings
-    (every point closer than ``reach``, and some beyond it)."""
+    (every point closer than ``reach``, and some beyond it), in lexicographic order."""
     k = int(np.ceil(reach / l0)) + 1
     offs = np.array(list(itertools.product(range(-k, k + 1), repeat=dim)), dtype=np.float64) * l0
-    r = np.sqrt((offs * offs).sum(axis=1))
-    return r[r > 0]
+    return offs[(offs != 0).any(axis=1)]
+
+
+def lattice_distances(dim: int, reach: float, l0: float = 1.0) -> np.ndarray:
+    """The lengths of :func:`lattice_offsets`, in the same order."""
+    offs = lattice_offsets(dim, reach, l0)
+    return np.sqrt((offs * offs).sum(axis=1))
 
 
 @cache

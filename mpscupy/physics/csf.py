@@ -77,13 +77,12 @@ the drop (the band plus the pair range).
 
 from __future__ import annotations
 
-import itertools
 from functools import cache
 from typing import Any
 
 import numpy as np
 
-from mpscupy.operators import lattice_distances
+from mpscupy.operators import lattice_distances, lattice_offsets
 from mpscupy.physics.base import StageContext
 from mpscupy.physics.surface_tension import SurfaceForce
 
@@ -124,9 +123,9 @@ def band_tensions(dim: int, re: float, threshold: float) -> tuple[float, float]:
     a > 0 crosses a cut at x = 0 from a of the k row's columns, one with b > 0 crosses b of the
     cuts parallel to the surface, l0 apart."""
     k = int(np.ceil(re)) + 1
-    offs = np.array(list(itertools.product(range(-k, k + 1), repeat=dim)), dtype=np.float64)
+    offs = lattice_offsets(dim, re)
     r = np.sqrt((offs * offs).sum(axis=1))
-    keep = (r > 0) & (r < re)
+    keep = r < re
     offs, r = offs[keep], r[keep]
     s = smooth_weight(r, re)
     A = colour_normalisation(dim, re)
@@ -178,7 +177,7 @@ class ContinuumSurfaceForce(SurfaceForce):
         g = self.A * ctx.backend.segment_sum(ctx.i, ctx.dx * (s / rs)[:, None], ctx.n_fluid)
         return g, ok, s
 
-    def averaged_normal(self, ctx: StageContext, g: Any, ok: Any, s: Any) -> tuple[Any, Any, Any]:
+    def averaged_normal(self, ctx: StageContext, g: Any, ok: Any, s: Any) -> tuple[Any, Any, Any, Any]:
         """grad c averaged once with the weight s, its magnitude and the valid mask; local j indices."""
         bk, xp = ctx.backend, ctx.backend.xp
         jl = xp.where(ok, ctx.j - ctx.fluid.start, 0)
