@@ -298,9 +298,8 @@ def _spray_reusable(case_dir: Path, from_time: float | None) -> bool:
     if spray.stat().st_mtime < newest:
         info = _run_info(case_dir) or {}
         run_time = _as_float(info.get("time"))
-        if not (
-            last == last and run_time == run_time and abs(last - run_time) <= 1e-9 * max(run_time, 1e-30)
-        ):
+        same_end = abs(last - run_time) <= 1e-9 * max(run_time, 1e-30)
+        if math.isnan(last) or math.isnan(run_time) or not same_end:
             return False
     if from_time is None:
         return rule == "later half of the snapshots in time"
@@ -829,15 +828,13 @@ def _case_times(
     """
     if scale_time is None:
         return t_end, snapshot_every, from_time
-    from mpscupy.scenes import make_case
-
     try:
-        case = make_case(scene.name, {**base, **values})
+        p = scene.resolve({**base, **values})
     except MpsError:
         return t_end, snapshot_every, from_time
-    factor = scale_time / float(case.params["velocity"])
-    te = float(case.scene.t_end(case.params)) if t_end is None else t_end
-    se = float(case.scene.snapshot_every(case.params)) if snapshot_every is None else snapshot_every
+    factor = scale_time / float(p["velocity"])
+    te = float(scene.t_end(p)) if t_end is None else t_end
+    se = float(scene.snapshot_every(p)) if snapshot_every is None else snapshot_every
     return te * factor, se * factor, None if from_time is None else from_time * factor
 
 
