@@ -49,6 +49,20 @@ def local_cluster(n: int) -> distributed.LocalCluster:
     )
 
 
+def two_cases(out: Path, **options):
+    """run_sweep of the tests' two cases (theta 60 and 90 deg, demo preset, to T_END) into ``out``."""
+    return run_sweep(
+        "impinging-jets",
+        BASE,
+        {"theta": [60, 90]},
+        out,
+        t_end=T_END,
+        snapshot_every=EVERY,
+        backend="numpy",
+        **options,
+    )
+
+
 # --------------------------------------------------------------------------- no cluster
 
 
@@ -120,16 +134,8 @@ def test_bad_input_fails_before_any_case(tmp_path):
 
 def test_two_case_sweep_then_rerun_skips(tmp_path):
     out = tmp_path / "sweep"
-    ds = run_sweep(
-        "impinging-jets",
-        BASE,
-        {"theta": [60, 90]},
-        out,
-        t_end=T_END,
-        snapshot_every=EVERY,
-        backend="numpy",
-        n_workers=2,  # run_sweep's own LocalCluster of two processes, closed when it returns
-    )
+    # run_sweep's own LocalCluster of two processes, closed when it returns
+    ds = two_cases(out, n_workers=2)
     assert dict(ds.sizes) == {"case": 2, "station": 2}
     assert list(ds["case"].values) == ["theta-60", "theta-90"]
     np.testing.assert_array_equal(ds["theta"].values, [60.0, 90.0])
@@ -162,16 +168,7 @@ def test_two_case_sweep_then_rerun_skips(tmp_path):
     steps = {n: read_run_info(out / n)["steps"] for n in ("theta-60", "theta-90")}
     first_wall = ds["wall_time"].values.copy()
     with local_cluster(2) as cluster:  # the same sweep on an existing cluster: nothing to do
-        again = run_sweep(
-            "impinging-jets",
-            BASE,
-            {"theta": [60, 90]},
-            out,
-            t_end=T_END,
-            snapshot_every=EVERY,
-            backend="numpy",
-            scheduler=cluster.scheduler_address,
-        )
+        again = two_cases(out, scheduler=cluster.scheduler_address)
     assert list(again["action"].values) == ["skipped", "skipped"]
     assert list(again["status"].values) == ["completed", "completed"]
     np.testing.assert_array_equal(again["new_steps"].values, [0, 0])
@@ -233,16 +230,7 @@ def test_interrupted_case_is_resumed(tmp_path):
     (empty / "run.json").write_text(json.dumps({**info, "status": "running", "parameters": {"theta": 1.0}}))
 
     with local_cluster(2) as cluster:
-        ds = run_sweep(
-            "impinging-jets",
-            BASE,
-            {"theta": [60, 90]},
-            out,
-            t_end=T_END,
-            snapshot_every=EVERY,
-            backend="numpy",
-            scheduler=cluster.scheduler_address,
-        )
+        ds = two_cases(out, scheduler=cluster.scheduler_address)
     assert list(ds["action"].values) == ["resumed", "started"]
     assert list(ds["status"].values) == ["completed", "completed"]
     after = read_run_info(case_dir)
@@ -328,16 +316,7 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     snaps = {}
     for workers in (1, 2):
         out = tmp_path / f"w{workers}"
-        run_sweep(
-            "impinging-jets",
-            BASE,
-            {"theta": [60, 90]},
-            out,
-            t_end=T_END,
-            snapshot_every=EVERY,
-            backend="numpy",
-            n_workers=workers,
-        )
+        two_cases(out, n_workers=workers)
         snaps[workers] = {n: read_snapshot(out / n) for n in ("theta-60", "theta-90")}
     for name in ("theta-60", "theta-90"):
         a, b = snaps[1][name], snaps[2][name]
