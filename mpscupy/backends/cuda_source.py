@@ -33,6 +33,21 @@ __device__ __forceinline__ double mps_warp_sum(double v) {
     return v;
 }
 
+/* The end of a row kernel that gives each particle a vector: lane 0 stores out[0..dim) =
+   add[k] + c S_k (or c S_k where add is null), S the warp's sums of (s0, s1, s2); every lane of
+   the warp must call it. */
+__device__ __forceinline__ void mps_warp_store(double* __restrict__ out, const double* __restrict__ add,
+                                               const int dim, const double c, double s0, double s1,
+                                               double s2) {
+    s0 = mps_warp_sum(s0);
+    s1 = mps_warp_sum(s1);
+    s2 = mps_warp_sum(s2);
+    if ((threadIdx.x & 31) != 0) return;
+    out[0] = add ? add[0] + c * s0 : c * s0;
+    out[1] = add ? add[1] + c * s1 : c * s1;
+    if (dim == 3) out[2] = add ? add[2] + c * s2 : c * s2;
+}
+
 __device__ __forceinline__ double mps_weight(const double r, const double re, const double rmin) {
     return r < re ? re / fmax(r, rmin) - 1.0 : 0.0;
 }
@@ -121,14 +136,7 @@ extern "C" __global__ void mps_viscosity(
             s1 += (u[j * dim + 1] - u1) * w;
             if (dim == 3) s2 += (u[j * dim + 2] - u2) * w;
         }
-        s0 = mps_warp_sum(s0);
-        s1 = mps_warp_sum(s1);
-        s2 = mps_warp_sum(s2);
-        if (lane == 0) {
-            out[a * dim] = coef * s0;
-            out[a * dim + 1] = coef * s1;
-            if (dim == 3) out[a * dim + 2] = coef * s2;
-        }
+        mps_warp_store(out + a * dim, nullptr, dim, coef, s0, s1, s2);
     }
 }
 
@@ -165,14 +173,7 @@ extern "C" __global__ void mps_collision(
             s1 += e1 * mag;
             if (dim == 3) s2 += e2 * mag;
         }
-        s0 = mps_warp_sum(s0);
-        s1 = mps_warp_sum(s1);
-        s2 = mps_warp_sum(s2);
-        if (lane == 0) {
-            out[a * dim] = -s0;
-            out[a * dim + 1] = -s1;
-            if (dim == 3) out[a * dim + 2] = -s2;
-        }
+        mps_warp_store(out + a * dim, nullptr, dim, -1.0, s0, s1, s2);  /* -S exactly */
     }
 }
 
@@ -198,14 +199,7 @@ extern "C" __global__ void mps_st_raw(
             s1 += (x[j * dim + 1] - x1) / r * mag;
             if (dim == 3) s2 += (x[j * dim + 2] - x2) / r * mag;
         }
-        s0 = mps_warp_sum(s0);
-        s1 = mps_warp_sum(s1);
-        s2 = mps_warp_sum(s2);
-        if (lane == 0) {
-            out[a * dim] = -scale * s0;
-            out[a * dim + 1] = -scale * s1;
-            if (dim == 3) out[a * dim + 2] = -scale * s2;
-        }
+        mps_warp_store(out + a * dim, nullptr, dim, -scale, s0, s1, s2);
     }
 }
 
@@ -239,14 +233,7 @@ extern "C" __global__ void mps_st_smooth(
             s1 += e1 * proj;
             s2 += e2 * proj;
         }
-        s0 = mps_warp_sum(s0);
-        s1 = mps_warp_sum(s1);
-        s2 = mps_warp_sum(s2);
-        if (lane == 0) {
-            out[a * dim] = f0 + coef * s0;
-            out[a * dim + 1] = f1 + coef * s1;
-            if (dim == 3) out[a * dim + 2] = f2 + coef * s2;
-        }
+        mps_warp_store(out + a * dim, f + a * dim, dim, coef, s0, s1, s2);
     }
 }
 
@@ -489,13 +476,8 @@ extern "C" __global__ void mps_pressure_gradient(
             const long long ko = __shfl_xor_sync(0xffffffffu, km, off);
             if (ro < rm || (ro == rm && ko < km)) { rm = ro; km = ko; }
         }
-        s0 = mps_warp_sum(s0);
-        s1 = mps_warp_sum(s1);
-        s2 = mps_warp_sum(s2);
+        mps_warp_store(grad + a * dim, nullptr, dim, coef, s0, s1, s2);
         if (lane == 0) {
-            grad[a * dim] = coef * s0;
-            grad[a * dim + 1] = coef * s1;
-            if (dim == 3) grad[a * dim + 2] = coef * s2;
             rmin_row[a] = rm;
             jmin_row[a] = km == none ? -1 : J[km];
         }
