@@ -155,7 +155,8 @@ def test_ppe_operator_equals_assembled_matrix(fast, dim, values):
         a32, a64 = (m.get() if bk.name == "cupy" else m for m in (ref.A, exact.A))
         a32, a64 = a32.tocoo(), a64.tocoo()
         off = a32.row != a32.col
-        np.testing.assert_array_equal(a32.data[~off], a64.data[~off])
+        # the diagonal stays float64 (on cupy its sums are atomic, so equal only to round-off)
+        np.testing.assert_allclose(a32.data[~off], a64.data[~off], rtol=1e-14, atol=0)
         assert np.all(a32.data[off] == a32.data[off].astype(np.float32))
         rel = np.abs(a32.data[off] / a64.data[off] - 1.0)
         assert 0 < rel.max() < 6e-8

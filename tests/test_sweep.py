@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 distributed = pytest.importorskip("distributed")
+import dask  # noqa: E402  (installed with distributed)
 
 from mpscupy.errors import InputError  # noqa: E402
 from mpscupy.io import list_snapshots, read_run_info  # noqa: E402
@@ -295,17 +296,20 @@ def test_failing_case_is_reported_and_the_other_completes(tmp_path, capsys):
 
 
 def test_gpu_cluster_without_dask_cuda_pins_one_device_per_worker():
-    # the fallback for GPU machines without dask-cuda: each worker sees its own GPU first
-    with _gpu_spec_cluster(["0", "1"], QUIET) as cluster, distributed.Client(cluster) as client:
-        # a lambda, not os.environ.get: that bound method would carry the client's environ along
-        seen = client.run(lambda: os.environ.get("CUDA_VISIBLE_DEVICES"))
-        threads = client.nthreads()
-    assert sorted(seen.values()) == ["0,1", "1,0"]
-    assert set(threads.values()) == {1}
-    # more workers than GPUs: each one starts, and they share the GPU
-    with _gpu_spec_cluster(["0", "0", "0"], QUIET) as cluster, distributed.Client(cluster) as client:
-        seen = client.run(lambda: os.environ.get("CUDA_VISIBLE_DEVICES"))
-    assert sorted(seen.values()) == ["0"] * 3
+    # the fallback for GPU machines without dask-cuda: each worker sees its own GPU first.
+    # Two GPU ids are named whatever the machine has, so the workers' NVML monitor (which
+    # fails on an id that a one-GPU machine lacks) is off; the nanny forwards this config.
+    with dask.config.set({"distributed.diagnostics.nvml": False}):
+        with _gpu_spec_cluster(["0", "1"], QUIET) as cluster, distributed.Client(cluster) as client:
+            # a lambda, not os.environ.get: that bound method would carry the client's environ along
+            seen = client.run(lambda: os.environ.get("CUDA_VISIBLE_DEVICES"))
+            threads = client.nthreads()
+        assert sorted(seen.values()) == ["0,1", "1,0"]
+        assert set(threads.values()) == {1}
+        # more workers than GPUs: each one starts, and they share the GPU
+        with _gpu_spec_cluster(["0", "0", "0"], QUIET) as cluster, distributed.Client(cluster) as client:
+            seen = client.run(lambda: os.environ.get("CUDA_VISIBLE_DEVICES"))
+        assert sorted(seen.values()) == ["0"] * 3
 
 
 def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
