@@ -11,11 +11,18 @@
 # STUDY_WORKERS=3 for all six) at d/l0 = 15 on STUDY_WORKERS workers sharing the GPU (default 2);
 # cases completed in an earlier call and carried back as .carry_study/ are skipped;
 # a failing kernel test makes it run from .perf/base instead. Everything comes back under $OUT
-# (a/ kernels, c/ compare, f/ the float32-values step, b/ the sweep log and study.tgz without particles.h5).
+# COMPARE=0 skips the two timing stages; TESTS_UNTIL=S runs the whole cupy suite after the study
+# until S seconds from the start. (a/ kernels, c/ compare, f/ the float32-values step, b/ the sweep log and study.tgz without particles.h5).
 set -u
 T0=$(date +%s); O=$OUT
-OUT=$O/a STAGES=kernels KTEST_TIMEOUT=100 bash benchmarks/gpu_run.sh > /tmp/a.log 2>&1
-grep -v "^-r\|^total\|^d" /tmp/a.log | tail -8; cp /tmp/gpu-work/pytest_kernels.log /tmp/k.log
+if [ "${KERNELS:-1}" = 1 ]; then
+  OUT=$O/a STAGES=kernels KTEST_TIMEOUT=100 bash benchmarks/gpu_run.sh > /tmp/a.log 2>&1
+  grep -v "^-r\|^total\|^d" /tmp/a.log | tail -8; cp /tmp/gpu-work/pytest_kernels.log /tmp/k.log
+else
+  : > /tmp/k.log  # KERNELS=0: this tree's kernels passed in an earlier call
+  OUT=$O/a STAGES=none bash benchmarks/gpu_run.sh > /tmp/a.log 2>&1  # still installs the carried wheels
+fi
+if [ "${COMPARE:-1}" = 1 ]; then
 OUT=$O/c STAGES=compare COMPARE_DIR=$PWD/.perf/base CMP_TESTS=0 CMP_TIMEOUT=${CMP_TIMEOUT:-50} \
   CMP_ARGS='--case impinging-jets:preset=paper,jet_length=0.045 --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15' \
   bash benchmarks/gpu_run.sh > /tmp/c.log 2>&1
@@ -25,6 +32,7 @@ OUT=$O/f STAGES=steps STEP_TIMEOUT=${F32_TIMEOUT:-50} STEP_ARGS="--case impingin
   --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15 --label f32-$(cat .label 2>/dev/null | tr ' ' -)" \
   bash benchmarks/gpu_run.sh > /tmp/f.log 2>&1
 grep -v "^-r\|^total\|^d" /tmp/f.log | tail -6
+fi
 TREE=$PWD
 if grep -qiE "failed|error" /tmp/k.log; then TREE=$PWD/.perf/base; echo "study from base"; fi
 left=$(( ${BUDGET:-300} - ($(date +%s) - T0) )); echo "left for the study: $left s"
@@ -35,7 +43,13 @@ if [ $left -gt 100 ]; then
       ${STUDY_VARY:---vary theta=60,90 --vary velocity=12.75} --set preset=paper --set l0=6.6667e-05 --t-end 4.4e-3 \
       --snapshot-every 2e-4 --from 2.4e-3 --scale-time 12.75 --backend cupy --workers ${STUDY_WORKERS:-2} --out /tmp/study ) > $O/b/sweep.log 2>&1
   tail -12 $O/b/sweep.log
-  for d in /tmp/study/theta-*; do [ -f $d/particles.h5 ] && PYTHONPATH=/tmp/site:$PWD timeout 40 python3 -m mpscupy render $d 2>&1 | tail -1; done
+  for d in /tmp/study/theta-*; do [ $(( $(date +%s) - T0 )) -lt ${RENDER_UNTIL:-540} ] && [ -f $d/particles.h5 ] && PYTHONPATH=/tmp/site:$PWD timeout 40 python3 -m mpscupy render $d 2>&1 | tail -1; done
   tar czf $O/b/study.tgz --exclude="*.h5" -C /tmp study
+fi
+# the whole cupy test suite with what is left before TESTS_UNTIL (0: none)
+left=$(( ${TESTS_UNTIL:-0} - ($(date +%s) - T0) ))
+if [ $left -gt 60 ]; then
+  OUT=$O/t STAGES=tests TEST_TIMEOUT=$left bash benchmarks/gpu_run.sh > /tmp/t.log 2>&1
+  grep -v "^-r\|^total\|^d" /tmp/t.log | tail -5
 fi
 echo "total $(( $(date +%s) - T0 )) s"
