@@ -740,6 +740,13 @@ def _combine(
         "wall_time": v(
             "case", np.array([float(r["wall_time"]) for r in res]), "s", "wall-clock time of the case's task"
         ),
+        # a skipped case's task takes a second; what the simulation itself took is in run.json
+        "run_wall_time": v(
+            "case",
+            _coord([(r.get("info") or {}).get("run_wall_time") for r in res]),
+            "s",
+            "wall-clock time of the simulation as its run.json records it (a resumed run: its last part)",
+        ),
         "steps": v(
             "case",
             np.array([int(r["steps"]) for r in res], dtype=np.int64),

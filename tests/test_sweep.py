@@ -176,6 +176,11 @@ def test_two_case_sweep_then_rerun_skips(tmp_path):
     assert {n: read_run_info(out / n)["steps"] for n in steps} == steps
     np.testing.assert_array_equal(again["steps"].values, [steps["theta-60"], steps["theta-90"]])
     assert np.all(again["wall_time"].values < first_wall)
+    # the simulations' own seconds survive the skip: those of run.json, within the first tasks'
+    runs = [read_run_info(out / n)["wall_time"] for n in ("theta-60", "theta-90")]
+    np.testing.assert_array_equal(again["run_wall_time"].values, runs)
+    np.testing.assert_array_equal(ds["run_wall_time"].values, runs)
+    assert np.all((again["run_wall_time"].values > 0) & (again["run_wall_time"].values < first_wall))
     np.testing.assert_array_equal(again["breakup_length"].values, ds["breakup_length"].values)
 
     # the paper's figure script reads the same file (NaN metrics are simply not drawn)
@@ -188,6 +193,13 @@ def test_two_case_sweep_then_rerun_skips(tmp_path):
     pngs = make_figures.make_figures(out / SWEEP_NC)
     assert [p.name[:5] for p in pngs] == ["fig07", "fig08", "fig09", "fig11", "fig12", "fig13"]
     assert all(p.parent == out and p.stat().st_size > 0 for p in pngs)
+    # and its summary table gives each case's own run seconds, not the skip's
+    spec = importlib.util.spec_from_file_location("run_study", ROOT / "scripts" / "paper" / "run_study.py")
+    run_study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_study)
+    rows = [line.split("|")[1:-1] for line in run_study.summary_markdown(again).splitlines()]
+    rows = [r for r in rows if r and r[0].strip() in ("60", "90")]
+    assert [float(r[4]) for r in rows] == pytest.approx(runs, rel=1e-3)
 
 
 def test_completed_case_carried_without_snapshots_is_skipped(tmp_path):

@@ -131,7 +131,10 @@ def figure(ds: Any, quantity: str, x: str, path: Path) -> Path:
             drawn += 1
     fixed = f"V = {THETA_SERIES_V:g} m/s" if x == "theta" else f"theta = {VELOCITY_SERIES_THETA:g} deg"
     preset = ds.attrs.get("preset", "")
-    title = f"{label.split(' [')[0]} versus {x} at {fixed} (preset {preset})"
+    # the resolution, which an --set l0 makes differ from the preset's: the spacing says it
+    l0 = ds.attrs.get("l0")
+    res = f", l0 = {float(l0) * 1e3:.4g} mm" if l0 is not None and np.isfinite(float(l0)) else ""
+    title = f"{label.split(' [')[0]} versus {x} at {fixed}\n(preset {preset}{res})"
     notes = []
     if missing:
         notes.append("no finite value: " + ", ".join(dict.fromkeys(missing)))

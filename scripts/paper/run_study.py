@@ -51,8 +51,9 @@ def summary_markdown(ds: xarray.Dataset) -> str:
         f"Scene {a['scene']}, preset {a['preset']}, l0 = {a['l0']} m, device {a['device']}, "
         f"mpscupy {a['version']}, created {a['created']}.",
         "",
-        f"| theta [deg] | V [m/s] | status | steps | breakup length [mm] | spray angle [deg] | {smd_heads} |",
-        "|---:|---:|---|---:|---:|---:|" + "---:|" * n_st,
+        "| theta [deg] | V [m/s] | status | steps | run [s] | breakup length [mm] | spray angle [deg] | "
+        f"{smd_heads} |",
+        "|---:|---:|---|---:|---:|---:|---:|" + "---:|" * n_st,
     ]
     for i in range(ds.sizes["case"]):
         c = {k: ds[k].values[i] for k in ds.variables if ds[k].dims[:1] == ("case",)}
@@ -61,6 +62,8 @@ def summary_markdown(ds: xarray.Dataset) -> str:
             f"{float(c['velocity']):g}",
             str(c["status"]),
             str(int(c["steps"])),
+            # the simulation's own seconds (run.json), not the sweep task's, which a skip makes ~0
+            _pm(float(c.get("run_wall_time", math.nan)), math.nan, 1.0),
             _pm(float(c["breakup_length"]), float(c["breakup_length_sem"]), 1e3),
             _pm(float(c["spray_angle"]), float(c["spray_angle_sem"]), 1.0),
             *(_pm(float(c["smd"][s]), float(c["smd_sem"][s]), 1e6) for s in range(n_st)),
