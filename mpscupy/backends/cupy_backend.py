@@ -412,8 +412,7 @@ class CupyBackend(Backend):
         cp.cuda.get_current_stream().synchronize()
 
     def scatter_add(self, out: Any, index: Any, values: Any) -> None:
-        # ufunc.at (CuPy >= 12): cupyx.scatter_add is deprecated in CuPy 14 and warns on each call
-        cp.add.at(out, index, values)
+        cupyx.scatter_add(out, index, values)
 
     def segment_min(self, index: Any, values: Any, n: int, initial: Any) -> Any:
         out = cp.array(initial, dtype=cp.result_type(values, initial), copy=True)
@@ -421,7 +420,7 @@ class CupyBackend(Backend):
             # cupyx.scatter_min rounds float64 to about 7 digits (CuPy 14, measured): exact CAS kernel
             self.kernels.segment_min(index, values, out)
         else:
-            cp.minimum.at(out, index, values)
+            cupyx.scatter_min(out, index, values)
         return out
 
     def coo_to_csr(self, data: Any, row: Any, col: Any, shape: tuple[int, int]) -> Any:
