@@ -239,3 +239,18 @@ def test_lattice_shear_modulus_of_the_drop_crystal():
     hx = mod.lattice_shear_modulus(3.1, 2.1, "hex")
     assert hx["spacing"] == pytest.approx(1.072, abs=1e-3)  # same number density n0 over re_n
     assert 0.3 < hx["G"] < 0.5 and hx["G_pressure"] > hx["G"]
+
+
+def test_droplet_script_pressure_shells():
+    """The droplet script's radial pressure profile: each value lands in the shell of its radius."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "validation" / "droplet.py"
+    spec = importlib.util.spec_from_file_location("droplet_validation", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rad = np.array([0.2, 0.9, 1.0, 1.5, 2.7, 9.0])
+    total, count = mod.shell_sums(rad, 10 * rad, np.arange(4.0))
+    np.testing.assert_array_equal(count, [2, 2, 2])  # 9.0 beyond the last edge joins the last shell
+    np.testing.assert_allclose(total, [11.0, 25.0, 117.0])

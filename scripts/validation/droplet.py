@@ -185,6 +185,14 @@ def square(args, extra, res: dict, p: dict, n0: float) -> None:
     )
 
 
+def shell_sums(rad: np.ndarray, values: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sum and count of ``values`` in the shells edges[k] <= rad < edges[k + 1] (beyond the last
+    edge: the last shell), for a radial profile of the pressure."""
+    k = np.clip(np.searchsorted(edges, rad, side="right") - 1, 0, len(edges) - 2)
+    n = len(edges) - 1
+    return np.bincount(k, values, minlength=n), np.bincount(k, minlength=n).astype(float)
+
+
 def circle(args, extra, res: dict, p: dict, n0: float) -> None:
     """Circle at rest: PPE, cohesive and mechanical pressure inside; kinetic energy (noise)."""
     l0, R, d = p["l0"], p["R"], p["dim"]
@@ -192,10 +200,18 @@ def circle(args, extra, res: dict, p: dict, n0: float) -> None:
     re_st = p["re_st"] * l0
     C = coefficient(d, p["sigma"], l0, re_st)
     ppe, cohesive, mech, ke = [], [], [], []
+    # the PPE pressure against the distance from the centre, in 1 l0 shells: whether the inner
+    # region has reached its plateau (the surface force reaches about 5 l0 into the drop)
+    edges = np.arange(0.0, R / l0 + 2.0) * l0
+    shell_sum, shell_n = np.zeros(len(edges) - 1), np.zeros(len(edges) - 1)
     for h in samples:
         x = h["position"]
         c = x.mean(axis=0)
-        inner = np.linalg.norm(x - c, axis=1) < R - 3 * l0
+        rad = np.linalg.norm(x - c, axis=1)
+        inner = rad < R - 3 * l0
+        total, count = shell_sums(rad, h["pressure"], edges)
+        shell_sum += total
+        shell_n += count
         pr = find_pairs(x, max(re_st, p["re_n"] * l0))
         # virial pressure of the potential pair forces, (1/(2 d l0^d)) sum_j r_ij . F_ij
         vir = (
@@ -215,10 +231,15 @@ def circle(args, extra, res: dict, p: dict, n0: float) -> None:
         mech.append((p_vir + vir)[inner].mean())
         ke.append(0.5 * p["rho"] * l0**d * (h["velocity"] ** 2).sum())
     laplace = p["sigma"] / R * (1 if d == 2 else 2)
+    profile = shell_sum / np.maximum(shell_n, 1) / laplace
+    core = np.flatnonzero(edges[1:] <= 0.5 * R)  # shells inside R/2
     res["laplace"] = dict(
         theory=laplace,
         ppe_pressure=float(np.mean(ppe)),
         ppe_ratio=float(np.mean(ppe) / laplace),
+        # the same over the shells inside R/2 (particle-weighted), and shell by shell from the centre
+        ppe_ratio_core=float(shell_sum[core].sum() / max(shell_n[core].sum(), 1) / laplace),
+        ppe_profile_per_l0=[round(float(v), 4) for v in profile],
         cohesive_pressure=float(np.mean(cohesive)),
         cohesive_ratio=float(np.mean(cohesive) / laplace),
         mechanical_pressure=float(np.mean(mech)),
