@@ -1,0 +1,118 @@
+"""The band tensions of ``csf_form=stress`` measured on flat slabs of several packings (issue 4).
+
+    python benchmarks/csf_band_tensions.py
+
+tau_t: the pair forces across a cut normal to the surface (through the middle of the slab, per
+unit length of surface, for each of the two free faces); tau_n: the pair forces across cuts
+parallel to the top face, integrated through its band. Both per sigma with the stage's B, so on the
+perfect lattice tau_t - tau_n = 1 (Kirkwood-Buff; ``mpscupy.physics.csf.band_tensions``). The
+pair forces are those of ``ContinuumSurfaceForce.stress_acceleration`` (checked: their per-particle
+sums equal the stage's acceleration). Results: benchmarks/RESULTS.md, session 5.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from mpscupy.backends import get_backend  # noqa: E402
+from mpscupy.neighbors import find_pairs  # noqa: E402
+from mpscupy.physics.base import StageContext  # noqa: E402
+from mpscupy.physics.csf import ContinuumSurfaceForce, band_tensions, stress_weight  # noqa: E402
+from mpscupy.scenes import make_case  # noqa: E402
+
+L0 = 1e-4
+BK = get_backend("numpy")
+
+
+def pair_forces(x: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(i, j, F): the stress pairs' force on i from j per unit volume of i, sigma = rho = 1."""
+    p = make_case("droplet", dim=dim, R=1e-3, l0=L0, surface_tension_model="csf", csf_form="stress").params
+    p = {**p, "sigma": 1.0, "rho": 1.0}
+    st = ContinuumSurfaceForce(p)
+    pr = find_pairs(x, st.re, BK)
+    dx, r = pr.update(x)
+    n = len(x)
+    ctx = StageContext(BK, x, np.zeros_like(x), pr.i, pr.j, dx, r, n, slice(0, n), dim, L0, 1e-6, 0.0)
+    g, ok, s = st.colour_gradient(ctx)
+    _, _, valid, jl = st.averaged_normal(ctx, g, ok, s)
+    gm = np.sqrt((g * g).sum(axis=1))
+    w = np.where(valid, gm, 0.0)
+    nhat = g / np.maximum(gm, 1e-300)[:, None]
+    ni, nj = nhat[ctx.i], nhat[jl]
+    wi, wj = w[ctx.i], np.where(ok, w[jl], 0.0)
+    r2 = np.where(ok, r * r, 1.0)
+    tt = (wi + wj) - (wi * (ni * dx).sum(1) ** 2 + wj * (nj * dx).sum(1) ** 2) / r2
+    h = np.where(ok, stress_weight(r, st.re), 0.0)
+    F = st.D * st.B * dx * (tt * h)[:, None]
+    summed = np.stack([np.bincount(pr.i, F[:, c], minlength=n) for c in range(dim)], axis=1)
+    tol = 1e-9 * np.abs(summed).max()
+    np.testing.assert_allclose(summed, st.stress_acceleration(ctx), rtol=1e-12, atol=tol)
+    return pr.i, pr.j, F
+
+
+def measure(x: np.ndarray, dim: int) -> tuple[float, float]:
+    """(tau_t, tau_n) per sigma of the slab x, whose free faces are normal to the last axis."""
+    i, j, F = pair_forces(x, dim)
+    vol = L0**dim
+    c, ext, top = x.mean(axis=0), x.max(0) - x.min(0), x[:, -1].max()
+    strip, width = np.ones(len(x), bool), 1.0
+    if dim == 3:  # a central strip of the other tangential axis, away from the slab's side faces
+        strip, width = np.abs(x[:, 1] - c[1]) < ext[1] / 4, ext[1] / 2
+    cross = (x[i, 0] < c[0]) & (x[j, 0] >= c[0]) & strip[i]
+    tau_t = (F[cross, 0] * vol).sum() / width / 2.0  # two faces
+    patch, area = np.abs(x[:, 0] - c[0]) < ext[0] / 4, ext[0] / 2
+    if dim == 3:
+        patch &= np.abs(x[:, 1] - c[1]) < ext[1] / 4
+        area *= ext[1] / 2
+    cuts = np.linspace(top - 6 * L0, top + 0.5 * L0, 261)
+    fz = [(F[(x[i, -1] < z) & (x[j, -1] >= z) & patch[i], -1] * vol).sum() / area for z in cuts]
+    return float(tau_t), float(np.sum(fz) * (cuts[1] - cuts[0]))
+
+
+def lattice(dim: int, shape: tuple[int, ...], jitter: float = 0.0, seed: int = 0) -> np.ndarray:
+    g = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1).reshape(-1, dim) * L0
+    return g + np.random.default_rng(seed).normal(0, jitter * L0, g.shape)
+
+
+def hexagonal(nx: int, nz: int) -> np.ndarray:
+    a = np.sqrt(2 / np.sqrt(3)) * L0  # the square lattice's number density
+    rows = [((ix + 0.5 * (iz % 2)) * a, iz * a * np.sqrt(3) / 2) for iz in range(nz) for ix in range(nx)]
+    return np.array(rows)
+
+
+def fcc(nx: int, ny: int, nz: int) -> np.ndarray:
+    a = 4 ** (1 / 3) * L0  # the cubic lattice's number density
+    base = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    axes = (np.arange(nx), np.arange(ny), np.arange(nz))
+    cells = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    return (cells[:, None, :] + base[None]).reshape(-1, 3) * a
+
+
+def main() -> None:
+    cases = [
+        (2, "square", lattice(2, (40, 16))),
+        (2, "square, jitter 0.1 l0", lattice(2, (40, 16), 0.1)),
+        (2, "square, jitter 0.2 l0", lattice(2, (40, 16), 0.2)),
+        (2, "hexagonal", hexagonal(40, 18)),
+        (3, "cubic", lattice(3, (24, 24, 14))),
+        (3, "cubic, jitter 0.1 l0", lattice(3, (24, 24, 14), 0.1)),
+        (3, "cubic, jitter 0.2 l0", lattice(3, (24, 24, 14), 0.2)),
+        (3, "fcc (001)", fcc(15, 15, 9)),
+    ]
+    print("| slab | N | tau_t | tau_n | tau_t - tau_n | lattice formula tau_t, tau_n |")
+    print("|---|---:|---:|---:|---:|---|")
+    for dim, name, x in cases:
+        tt, tn = measure(x, dim)
+        ref_t, ref_n = band_tensions(dim, 3.1, 0.15)
+        b = 1.0 / (ref_t - ref_n)
+        cells = f"{tt:.4f} | {tn:.4f} | {tt - tn:.4f} | {ref_t * b:.4f}, {ref_n * b:.4f}"
+        print(f"| {dim}D {name} | {len(x)} | {cells} |")
+
+
+if __name__ == "__main__":
+    main()
