@@ -123,9 +123,10 @@ NUMERICS = {
         "ppe_values",
         "float64",
         str,
-        "precision of the PPE matrix's off-diagonal values (vectors, sums and the diagonal stay "
-        "float64); float32 cuts the GPU SpMV's memory traffic by a third",
-        choices=("float64", "float32"),
+        "storage of the PPE matrix's off-diagonal values (vectors, sums and the diagonal stay "
+        "float64): float32 cuts the GPU SpMV's memory traffic by a third; 'free' stores none and "
+        "recomputes them from the positions in every product (fused kernels; otherwise float64)",
+        choices=("float64", "float32", "free"),
     ),
     "ppe_source": Param(
         "ppe_source",

@@ -178,6 +178,44 @@ class PPEOperator:
         )
 
 
+class PPEFreeOperator(PPEOperator):
+    """:class:`PPEOperator` with the columns stored and the values not (``ppe_values=free``).
+
+    Each product recomputes the off-diagonal entries -c w(r_ij) from the positions over the
+    stored columns (the backend's ``matvec_free``), with ``ppe_build``'s expressions, so it is
+    the same matrix bit for bit and the same product up to the order of the sums. On a GPU the
+    SpMV is bound by memory traffic: an entry then costs its 4-byte column and a cached position
+    instead of 8 (float32) or 12 bytes. :meth:`tocsr` computes the values when a solver needs them.
+    """
+
+    def __init__(
+        self, backend: Backend, offsets: Any, col: Any, diag: Any, *, x: Any, row0: int, dim: int,
+        re: float, rmin: float, c: float,
+    ) -> None:  # fmt: skip
+        super().__init__(backend, offsets, col, None, diag)
+        self._geom = (x, offsets, col, row0, dim, re, rmin, c)
+
+    def matvec_into(self, v: Any, out: Any) -> Any:
+        return self.backend.kernels.matvec_free(*self._geom, self.diag, v, out)
+
+    def matvec_dot(self, v: Any, out: Any, ws: Any) -> Any:
+        return self.backend.kernels.matvec_free_dot(*self._geom, self.diag, v, out, ws)
+
+    def values(self) -> Any:
+        """The off-diagonal values -c w(r_ij) (float64) that the products use."""
+        xp = self.backend.xp
+        x, offsets, col, row0, _, re, rmin, c = self._geom
+        nnz = int(col.shape[0])
+        row = xp.searchsorted(offsets[1:], xp.arange(nnz), side="right")
+        jl = col.astype(xp.int64)
+        dx = x[row0 + jl] - x[row0 + row]
+        r = xp.sqrt((dx * dx).sum(axis=1))
+        return -c * xp.where(r < re, re / xp.maximum(r, rmin) - 1.0, 0.0)
+
+    def tocsr(self) -> Any:
+        return PPEOperator(self.backend, self.offsets, self.col, self.values(), self.diag).tocsr()
+
+
 def ppe_operator(
     backend: Backend,
     positions: Any,
@@ -207,6 +245,8 @@ def ppe_operator(
     k = backend.kernels
     m = int(n_star.shape[0])
     c = dt * dt / rho * 2.0 * dim / (lam * n0_lap)
+    unknown = ~surface
+    n_unknown = int(backend.to_host(unknown.sum())) if m else 0
     offsets, col, val, diag, b = k.ppe_build(
         positions,
         pairs.indptr,
@@ -223,9 +263,13 @@ def ppe_operator(
         relax,
         n0,
         f32=values == "float32",
+        values=values != "free",
     )
-    unknown = ~surface
-    n_unknown = int(backend.to_host(unknown.sum())) if m else 0
-    return PPESystem(
-        A=PPEOperator(backend, offsets, col, val, diag), b=b, unknown=unknown, n_unknown=n_unknown
-    )
+    if values == "free":
+        # the columns only; every product recomputes the values from the positions
+        A: PPEOperator = PPEFreeOperator(
+            backend, offsets, col, diag, x=positions, row0=row0, dim=dim, re=re, rmin=rmin, c=c
+        )
+    else:
+        A = PPEOperator(backend, offsets, col, val, diag)
+    return PPESystem(A=A, b=b, unknown=unknown, n_unknown=n_unknown)

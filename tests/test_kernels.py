@@ -20,7 +20,7 @@ from mpscupy.physics import StageContext
 from mpscupy.physics.collision import Collision
 from mpscupy.physics.surface_tension import SurfaceTension
 from mpscupy.physics.viscosity import Viscosity
-from mpscupy.ppe import free_surface, ppe_operator, ppe_system
+from mpscupy.ppe import PPEFreeOperator, free_surface, ppe_operator, ppe_system
 from mpscupy.solvers import get_solver
 
 
@@ -123,7 +123,7 @@ def test_collision_kernel_equals_xp(fast, dim):
     close(got, ref, bk)
 
 
-@pytest.mark.parametrize("values", ["float64", "float32"])
+@pytest.mark.parametrize("values", ["float64", "float32", "free"])
 @pytest.mark.parametrize("dim", [2, 3])
 def test_ppe_operator_equals_assembled_matrix(fast, dim, values):
     bk, xp = fast, fast.xp
@@ -147,7 +147,26 @@ def test_ppe_operator_equals_assembled_matrix(fast, dim, values):
     ref = ppe_system(bk, pi, pj, weight(pr, re_lap, 1.0, xp), n_star, surface, values=values, **const)
     op = ppe_operator(bk, xd, pairs, nd, n_star, surface, re=re_lap, rmin=R_MIN, values=values, **const)
     assert op.n_unknown == ref.n_unknown
-    assert op.A.val.dtype == np.dtype(values) and op.A.diag.dtype == np.float64
+    if values == "free":
+        # the columns and the diagonal stored, no values; they are the float64 operator's, exactly
+        assert isinstance(op.A, PPEFreeOperator) and op.A.val is None
+        stored = ppe_operator(bk, xd, pairs, nd, n_star, surface, re=re_lap, rmin=R_MIN, **const)
+        h = bk.to_host
+        for key in ("offsets", "col", "diag"):
+            np.testing.assert_array_equal(h(getattr(op.A, key)), h(getattr(stored.A, key)))
+        np.testing.assert_array_equal(h(op.A.values()), h(stored.A.val))
+        np.testing.assert_array_equal(h(op.b), h(stored.b))
+        assert op.A.nnz == stored.A.nnz > m
+        v = np.random.default_rng(1).normal(size=m)
+        # the same products up to the order of the sums (bitwise where that order is the same)
+        np.testing.assert_allclose(h(op.A @ bk.asarray(v)), h(stored.A @ bk.asarray(v)), rtol=1e-13, atol=0)
+        ws = bk.kernels.cg_workspace(m)
+        out = bk.xp.empty(m)
+        vd = bk.asarray(v)
+        vav = np.asarray(h(op.A.matvec_dot(vd, out, ws))).reshape(-1)[0]
+        assert vav == pytest.approx(float(v @ h(out)), rel=1e-13)
+    else:
+        assert op.A.val.dtype == np.dtype(values) and op.A.diag.dtype == np.float64
     if values == "float32":
         # the off-diagonal values are rounded once (and only they), so the system is a slightly
         # different one whose pressure lies within float32 rounding of the float64 system's
@@ -179,6 +198,27 @@ def test_ppe_operator_equals_assembled_matrix(fast, dim, values):
         sol = bk.to_host(res.x)
         np.testing.assert_allclose(sol[unknown], direct, rtol=1e-6, atol=1e-9 * np.abs(direct).max())
         assert np.all(sol[~unknown] == 0.0)
+
+
+def test_matrix_free_ppe_gives_the_stored_matrix_pressure(fast):
+    """ppe_values = free recomputes the PPE's entries from the positions in every product: the
+    same matrix, so the dam-break pressure after 5 steps on the kernel path is the stored
+    matrix's to the order of the sums (bitwise with the xp kernels, whose sums run in the same
+    order)."""
+    case64 = make_case("dam-break", dim=2, l0=0.146 / 10)
+    casefree = make_case("dam-break", dim=2, l0=0.146 / 10, ppe_values="free")
+    a, b = Simulation(case64, backend=fast), Simulation(casefree, backend=fast)
+    for _ in range(5):
+        ra, rb = a.step(), b.step()
+    pa = fast.to_host(a.state.pressure[: a.state.n])
+    pb = fast.to_host(b.state.pressure[: b.state.n])
+    assert ra.n_surface == rb.n_surface and ra.solver_iterations > 0
+    scale = np.abs(pa).max()
+    assert scale > 100.0
+    if fast.name == "cupy":
+        assert np.abs(pb - pa).max() < 1e-9 * scale
+    else:
+        np.testing.assert_array_equal(pb, pa)
 
 
 def test_fused_cg_loop_equals_plain_loop(fast):

@@ -313,8 +313,8 @@ extern "C" __global__ void mps_ppe_build(
             if (pass && take) {
                 const long long at = w_at + __popc(mask & below);
                 col[at] = (int)jl;
-                if (f32) ((float*)val)[at] = (float)(-c * w);  /* ppe_values = float32 */
-                else ((double*)val)[at] = -c * w;
+                if (f32 == 1) ((float*)val)[at] = (float)(-c * w);  /* ppe_values = float32 */
+                else if (f32 == 0) ((double*)val)[at] = -c * w;    /* 2: columns only (free) */
             }
             w_at += __popc(mask);
             cnt += __popc(mask);
@@ -383,6 +383,44 @@ extern "C" __global__ void mps_ppe_matvec_dot(
         }
     }
     mps_grid_sum2(acc, 0.0, partial, ticket, result);
+}
+
+/* y = A x with only the columns stored (ppe_values = free): the off-diagonal values -c w(r_ij) of
+   mps_ppe_build are recomputed from the positions in every product, with the same expressions
+   (the same bits), so an entry costs its 4-byte column and a position gather that the cell
+   order keeps in cache, against 8 or 12 bytes with a stored value. One warp per row; surface
+   rows are unit rows without entries. with_dot: also result[0] = x . y in the same launch
+   (mps_ppe_matvec_dot's grid sum, on one wave of blocks: the grid-stride loop). */
+extern "C" __global__ void mps_ppe_matvec_free(
+    const double* __restrict__ x, const long long* __restrict__ offsets, const int* __restrict__ col,
+    const int row0, const long long m, const int dim, const double re, const double rmin,
+    const double c, const double* __restrict__ diag, const double* __restrict__ xv,
+    double* __restrict__ y, const int with_dot, double* __restrict__ partial,
+    unsigned int* __restrict__ ticket, double* __restrict__ result)
+{
+    const int lane = threadIdx.x & 31;
+    const long long warps = ((long long)gridDim.x * blockDim.x) >> 5;
+    double acc = 0.0;
+    for (long long a = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5; a < m; a += warps) {
+        const long long i = row0 + a;
+        const double x0 = x[i * dim], x1 = x[i * dim + 1], x2 = dim == 3 ? x[i * dim + 2] : 0.0;
+        double s = 0.0;
+        const long long end = offsets[a + 1];
+        for (long long k = offsets[a] + lane; k < end; k += 32) {
+            const long long jl = col[k], j = row0 + jl;
+            const double d0 = x[j * dim] - x0, d1 = x[j * dim + 1] - x1;
+            double r2 = d0 * d0 + d1 * d1;
+            if (dim == 3) { const double d2 = x[j * dim + 2] - x2; r2 += d2 * d2; }
+            s += (-c * mps_weight(sqrt(r2), re, rmin)) * xv[jl];
+        }
+        for (int off = 16; off > 0; off >>= 1) s += __shfl_down_sync(0xffffffffu, s, off);
+        if (lane == 0) {
+            const double ya = diag[a] * xv[a] + s;
+            y[a] = ya;
+            acc += xv[a] * ya;
+        }
+    }
+    if (with_dot) mps_grid_sum2(acc, 0.0, partial, ticket, result);
 }
 
 /* CG: alpha = rz/pAp unless broken down (ok == 0 or pAp <= 0); x += alpha p, r -= alpha Ap,
@@ -496,6 +534,7 @@ KERNELS = (
     "mps_ppe_build",
     "mps_ppe_matvec",
     "mps_ppe_matvec_dot",
+    "mps_ppe_matvec_free",
     "mps_cg_update",
     "mps_cg_direction",
     "mps_pressure_gradient",

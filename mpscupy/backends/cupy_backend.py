@@ -223,11 +223,29 @@ class CudaKernels:
         return out
 
     def ppe_build(
-        self, x, indptr, J, row0, m, dim, surface, n_star, re, rmin, c, alpha, relax, n0, f32=False
+        self,
+        x,
+        indptr,
+        J,
+        row0,
+        m,
+        dim,
+        surface,
+        n_star,
+        re,
+        rmin,
+        c,
+        alpha,
+        relax,
+        n0,
+        f32=False,
+        values=True,
     ):  # noqa: ANN001, ANN201
-        """The PPE rows (eq. 8) in two passes: count, scan, fill; ``f32``: float32 values."""
+        """The PPE rows (eq. 8) in two passes: count, scan, fill; ``f32``: float32 values;
+        ``values=False``: columns only (val None), for the matrix-free product."""
         f32 = bool(f32)
         vdt = cp.float32 if f32 else _F64
+        mode = (1 if f32 else 0) if values else 2
         count = cp.empty(m, dtype=_I32)
         diag = cp.empty(m, dtype=_F64)
         b = cp.empty(m, dtype=_F64)
@@ -254,14 +272,52 @@ class CudaKernels:
             _F64(n0),
         )
         one_i, one_f = cp.zeros(1, dtype=_I32), cp.zeros(1, dtype=vdt)
-        self._rows("mps_ppe_build", m, (*head, _I32(0), count, diag, b, offsets, one_i, one_f, _I32(f32)))
+        self._rows("mps_ppe_build", m, (*head, _I32(0), count, diag, b, offsets, one_i, one_f, _I32(mode)))
         cp.cumsum(count, out=offsets[1:])
         nnz = int(offsets[-1].get())
         col = cp.empty(max(nnz, 1), dtype=_I32)
-        val = cp.empty(max(nnz, 1), dtype=vdt)
+        val = cp.empty(max(nnz, 1), dtype=vdt) if values else one_f
         if nnz:
-            self._rows("mps_ppe_build", m, (*head, _I32(1), count, diag, b, offsets, col, val, _I32(f32)))
-        return offsets, col[:nnz], val[:nnz], diag, b
+            self._rows("mps_ppe_build", m, (*head, _I32(1), count, diag, b, offsets, col, val, _I32(mode)))
+        return offsets, col[:nnz], val[:nnz] if values else None, diag, b
+
+    def _matvec_free(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out, ws):  # noqa: ANN001, ANN202
+        m = int(diag.shape[0])
+        dot = ws is not None
+        res = ws["pAp"] if dot else cp.zeros(1, dtype=_F64)
+        if m:
+            args = (
+                self._c(x, _F64),  # no copies in the CG loop: the arrays arrive in these dtypes
+                offsets,
+                col,
+                _I32(row0),
+                _I64(m),
+                _I32(dim),
+                _F64(re),
+                _F64(rmin),
+                _F64(c),
+                diag,
+                self._c(v, _F64),
+                out,
+                _I32(int(dot)),
+                ws["partial"] if dot else res,
+                ws["ticket"] if dot else cp.zeros(1, dtype=cp.uint32),
+                res,
+            )
+            blocks = self._reduce_blocks(m * 32, 256) if dot else None
+            self._launch("mps_ppe_matvec_free", m * 32, args, threads=256, blocks=blocks)
+        elif dot:
+            res[0] = 0.0
+        return res[:1]
+
+    def matvec_free(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out):  # noqa: ANN001, ANN201
+        """out = A v over the stored columns, the values recomputed from x (``ppe_values=free``)."""
+        self._matvec_free(x, offsets, col, row0, dim, re, rmin, c, diag, v, out, None)
+        return out
+
+    def matvec_free_dot(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out, ws):  # noqa: ANN001, ANN201
+        """:meth:`matvec_free` and (returned, on the device) v . out, in one launch."""
+        return self._matvec_free(x, offsets, col, row0, dim, re, rmin, c, diag, v, out, ws)
 
     def matvec(self, offsets, col, val, diag, v, out):  # noqa: ANN001, ANN201
         m = int(diag.shape[0])

@@ -98,11 +98,28 @@ class XpKernels:
         return self.bk.segment_sum(row, self._weight(r, re, rmin), m)
 
     def ppe_build(
-        self, x, indptr, J, row0, m, dim, surface, n_star, re, rmin, c, alpha, relax, n0, f32=False
+        self,
+        x,
+        indptr,
+        J,
+        row0,
+        m,
+        dim,
+        surface,
+        n_star,
+        re,
+        rmin,
+        c,
+        alpha,
+        relax,
+        n0,
+        f32=False,
+        values=True,
     ):  # noqa: ANN001, ANN201
         """Compact CSR (offsets, col, val) of the off-diagonal PPE entries, diag and b (eq. 8).
 
-        ``f32``: val in float32 (rounded once; the products in :meth:`matvec` are float64)."""
+        ``f32``: val in float32 (rounded once; the products in :meth:`matvec` are float64);
+        ``values=False``: val None (the columns for :meth:`matvec_free`)."""
         xp = self.xp
         k0, row, k1 = self._rows(indptr, row0, m)
         jl = J[k0:k1].astype(xp.int64) - row0
@@ -122,7 +139,28 @@ class XpKernels:
         offsets = xp.zeros(m + 1, dtype=xp.int64)
         xp.cumsum(counts, out=offsets[1:])
         val = -c * w[keep]
-        return offsets, jl[keep].astype(xp.int32), val.astype(xp.float32) if f32 else val, diag, b
+        if not values:
+            val = None
+        elif f32:
+            val = val.astype(xp.float32)
+        return offsets, jl[keep].astype(xp.int32), val, diag, b
+
+    def matvec_free(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out):  # noqa: ANN001, ANN201
+        """out = diag v + sum over the stored columns of (-c w(r_ij)) v_j, the weights recomputed
+        from x with :meth:`ppe_build`'s expressions (``ppe_values=free``)."""
+        xp = self.xp
+        m = int(diag.shape[0])
+        row = xp.searchsorted(offsets[1:], xp.arange(int(col.shape[0])), side="right")
+        jl = col.astype(xp.int64)
+        dx = x[row0 + jl] - x[row0 + row]
+        w = self._weight(xp.sqrt((dx * dx).sum(axis=1)), re, rmin)
+        out[...] = diag * v + self.bk.segment_sum(row, -c * w * v[jl], m)
+        return out
+
+    def matvec_free_dot(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out, ws):  # noqa: ANN001, ANN201
+        """:meth:`matvec_free`; returns v . out."""
+        self.matvec_free(x, offsets, col, row0, dim, re, rmin, c, diag, v, out)
+        return self.xp.dot(v, out)
 
     def matvec(self, offsets, col, val, diag, v, out):  # noqa: ANN001, ANN201
         """out = diag v + (offsets, col, val) v."""
