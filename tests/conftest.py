@@ -30,3 +30,29 @@ def to_np(backend, a):
     import numpy as np
 
     return np.asarray(backend.to_host(a))
+
+
+@pytest.fixture(scope="session")
+def dam_break_pressures():
+    """run(bk, options) -> (p_default, p_options, scale): the 2D dam break at a/10 for 5 steps
+    (the first is all clamped to 0) with the defaults and with ``options``, the two pressure
+    fields on the host and the default's largest pressure; checks that both runs saw the same
+    free surface and that the pressure is a real field."""
+    import numpy as np
+
+    from mpscupy import Simulation, make_case
+
+    def run(bk, options, **common):
+        sims = [
+            Simulation(make_case("dam-break", dim=2, l0=0.146 / 10, **common, **extra), backend=bk)
+            for extra in ({}, options)
+        ]
+        for _ in range(5):
+            ra, rb = (s.step() for s in sims)
+        pa, pb = (bk.to_host(s.state.pressure[: s.state.n]) for s in sims)
+        assert ra.n_surface == rb.n_surface and ra.solver_iterations > 0
+        scale = np.abs(pa).max()
+        assert scale > 100.0  # a real pressure field, not the clamped first step
+        return pa, pb, scale
+
+    return run

@@ -200,21 +200,12 @@ def test_ppe_operator_equals_assembled_matrix(fast, dim, values):
         assert np.all(sol[~unknown] == 0.0)
 
 
-def test_matrix_free_ppe_gives_the_stored_matrix_pressure(fast):
+def test_matrix_free_ppe_gives_the_stored_matrix_pressure(fast, dam_break_pressures):
     """ppe_values = free recomputes the PPE's entries from the positions in every product: the
     same matrix, so the dam-break pressure after 5 steps on the kernel path is the stored
     matrix's to the order of the sums (bitwise with the xp kernels, whose sums run in the same
     order)."""
-    case64 = make_case("dam-break", dim=2, l0=0.146 / 10)
-    casefree = make_case("dam-break", dim=2, l0=0.146 / 10, ppe_values="free")
-    a, b = Simulation(case64, backend=fast), Simulation(casefree, backend=fast)
-    for _ in range(5):
-        ra, rb = a.step(), b.step()
-    pa = fast.to_host(a.state.pressure[: a.state.n])
-    pb = fast.to_host(b.state.pressure[: b.state.n])
-    assert ra.n_surface == rb.n_surface and ra.solver_iterations > 0
-    scale = np.abs(pa).max()
-    assert scale > 100.0
+    pa, pb, scale = dam_break_pressures(fast, {"ppe_values": "free"})
     if fast.name == "cupy":
         assert np.abs(pb - pa).max() < 1e-9 * scale
     else:

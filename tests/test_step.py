@@ -129,20 +129,11 @@ def test_numpy_and_backend_agree_on_first_step(backend):
 
 
 @pytest.mark.parametrize("fast", [True, False])
-def test_float32_matrix_values_change_the_pressure_only_at_rounding_level(backend, fast):
-    """ppe_values = float32 (the GPU's cheaper SpMV): the dam-break pressure after 5 steps (the
-    first is all clamped to 0) within 1e-5 of the float64 one (measured 1.8e-7 on numpy), on the
-    kernel path and on the assembled-matrix path alike."""
-    case64 = make_case("dam-break", dim=2, l0=0.146 / 10, fast_kernels=fast)
-    case32 = make_case("dam-break", dim=2, l0=0.146 / 10, fast_kernels=fast, ppe_values="float32")
-    a, b = Simulation(case64, backend=backend), Simulation(case32, backend=backend)
-    for _ in range(5):
-        ra, rb = a.step(), b.step()
-    pa = backend.to_host(a.state.pressure[: a.state.n])
-    pb = backend.to_host(b.state.pressure[: b.state.n])
-    assert ra.n_surface == rb.n_surface and ra.solver_iterations > 0
-    scale = np.abs(pa).max()
-    assert scale > 100.0  # a real pressure field, not the clamped first step
+def test_float32_matrix_values_change_the_pressure_only_at_rounding_level(backend, fast, dam_break_pressures):
+    """ppe_values = float32 (the GPU's cheaper SpMV): the dam-break pressure after 5 steps
+    within 1e-5 of the float64 one (measured 1.8e-7 on numpy), on the kernel path and on the
+    assembled-matrix path alike."""
+    pa, pb, scale = dam_break_pressures(backend, {"ppe_values": "float32"}, fast_kernels=fast)
     assert 0 < np.abs(pb - pa).max() < 1e-5 * scale
 
 
