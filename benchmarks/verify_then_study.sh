@@ -9,7 +9,8 @@
 #   BUDGET=480 bash benchmarks/verify_then_study.sh
 # BUDGET: seconds from the start until the study must stop (0: no study). The study runs the
 # cases given by STUDY_VARY (default theta 60 and 90 at 12.75 m/s; STUDY_VARY=--paper-cases with
-# STUDY_WORKERS=3 for all six) at d/l0 = 15 on STUDY_WORKERS workers sharing the GPU (default 2);
+# STUDY_WORKERS=3 for all six) at d/l0 = 15 (STUDY_L0=5e-05: d/l0 = 20) on STUDY_WORKERS workers
+# sharing the GPU (default 2);
 # cases completed in an earlier call and carried back as .carry_study/ are skipped;
 # a failing kernel test makes it run from .perf/base instead. Everything comes back under $OUT
 # COMPARE=0 skips the two timing stages; TESTS_UNTIL=S runs the whole cupy suite after the study
@@ -43,7 +44,7 @@ if [ $left -gt 100 ]; then
   mkdir -p $O/b /tmp/study
   if [ -d .carry_study ]; then cp -rp .carry_study/. /tmp/study/; fi
   ( cd $TREE && PYTHONPATH=/tmp/site:$TREE timeout -s INT $left python3 -m mpscupy sweep impinging-jets \
-      ${STUDY_VARY:---vary theta=60,90 --vary velocity=12.75} --set preset=paper --set l0=6.6667e-05 --t-end 4.4e-3 \
+      ${STUDY_VARY:---vary theta=60,90 --vary velocity=12.75} --set preset=paper --set l0=${STUDY_L0:-6.6667e-05} --t-end 4.4e-3 \
       --snapshot-every 2e-4 --from 2.4e-3 --scale-time 12.75 --backend cupy --workers ${STUDY_WORKERS:-2} --out /tmp/study ) > $O/b/sweep.log 2>&1
   tail -12 $O/b/sweep.log
   for d in /tmp/study/theta-*; do [ $(( $(date +%s) - T0 )) -lt ${RENDER_UNTIL:-540} ] && [ -f $d/particles.h5 ] && PYTHONPATH=/tmp/site:$PWD timeout 40 python3 -m mpscupy render $d 2>&1 | tail -1; done
