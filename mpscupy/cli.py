@@ -7,6 +7,7 @@ never a traceback; a failed run keeps what it wrote and exits 1.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -116,12 +117,26 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fractions(text: str) -> tuple[float, float]:
+    """'LO,HI' -> (lo, hi) with 0 <= lo < hi: a radial window in fractions of the breakup length."""
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(f"--angle-window must be two fractions LO,HI (e.g. 0.3,0.8), got {text!r}") from None
+    if not (0.0 <= lo < hi and math.isfinite(hi)):
+        raise InputError(f"--angle-window must satisfy 0 <= LO < HI, got {text!r}")
+    return lo, hi
+
+
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from mpscupy.analysis import analyze_run, summary_table
 
     if args.min_droplet_particles < 1:
         raise InputError(f"--min-droplet-particles must be at least 1, got {args.min_droplet_particles}")
-    ds = analyze_run(args.out, from_time=args.from_time, min_droplet_particles=args.min_droplet_particles)
+    options: dict = {"min_droplet_particles": args.min_droplet_particles}
+    if args.angle_window is not None:
+        options["angle_window"] = _fractions(args.angle_window)
+    ds = analyze_run(args.out, from_time=args.from_time, **options)
     print(summary_table(ds))
     print(f"mpscupy: wrote {Path(args.out) / 'spray.nc'}", file=sys.stderr)
     return 0
@@ -169,6 +184,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         metavar="N",
         help="components of fewer particles are not droplets (default 1: all, as SPEC 5 defines)",
+    )
+    an.add_argument(
+        "--angle-window",
+        default=None,
+        metavar="LO,HI",
+        help="radial window of the spray angle in fractions of the breakup length (default 0.3,0.8); "
+        "a sweep re-analyses a case whose spray.nc was made with another",
     )
     an.set_defaults(func=_cmd_analyze)
     from mpscupy.sweep import add_sweep_parser

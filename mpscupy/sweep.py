@@ -276,6 +276,25 @@ def _info_summary(info: Mapping[str, Any] | None) -> dict[str, Any]:
     }
 
 
+def _default_metric_options(attrs: Mapping[str, Any]) -> bool:
+    """Whether a spray.nc's recorded metric options (attrs named as ``spray_metrics`` keywords)
+    are that function's defaults, which the sweep analyses with."""
+    import inspect
+
+    from mpscupy.analysis import spray_metrics
+
+    for name, par in inspect.signature(spray_metrics).parameters.items():
+        if name not in attrs or par.default is inspect.Parameter.empty or par.default is None:
+            continue
+        got, want = attrs[name], par.default
+        if isinstance(want, str):
+            if str(got) != want:
+                return False
+        elif np.shape(got) != np.shape(want) or not np.allclose(got, want, rtol=1e-12, atol=0):
+            return False
+    return True
+
+
 def _spray_reusable(case_dir: Path, from_time: float | None) -> bool:
     """spray.nc exists, was made with the same snapshot choice, and is that of the run as it
     stands: newer than the run's files, or (file times do not always survive a copy between
@@ -293,8 +312,11 @@ def _spray_reusable(case_dir: Path, from_time: float | None) -> bool:
         with xr.open_dataset(spray, engine="h5netcdf") as ds:
             rule, first = ds.attrs.get("from_time_rule"), ds.attrs.get("from_time")
             last = float(ds["time"].values.max()) if ds.sizes.get("time") else math.nan
+            attrs = dict(ds.attrs)
     except (OSError, ValueError, RuntimeError, KeyError):
         return False
+    if not _default_metric_options(attrs):
+        return False  # e.g. re-analysed with another --angle-window: the sweep's metrics are the defaults
     if spray.stat().st_mtime < newest:
         info = _run_info(case_dir) or {}
         run_time = _as_float(info.get("time"))

@@ -38,6 +38,8 @@ def run_cli(*args):
         (["run", "impinging-jets", "--set", "dim=2"], "dim must be 3"),
         (["run", "droplet", "--set", "shape=triangle"], "'shape' must be one of"),
         (["analyze", "runs/x", "--min-droplet-particles", "0"], "--min-droplet-particles must be at least 1"),
+        (["analyze", "runs/x", "--angle-window", "0.8,0.3"], "--angle-window must satisfy 0 <= LO < HI"),
+        (["analyze", "runs/x", "--angle-window", "wide"], "--angle-window must be two fractions"),
     ],
 )
 def test_bad_input_is_one_line(args, needle, tmp_path):

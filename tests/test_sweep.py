@@ -202,6 +202,32 @@ def test_two_case_sweep_then_rerun_skips(tmp_path):
     assert [float(r[4]) for r in rows] == pytest.approx(runs, rel=1e-3)
 
 
+def test_spray_nc_of_other_metric_options_is_analysed_again(tmp_path):
+    """A case re-analysed by hand with another angle window (`mpscupy analyze --angle-window`)
+    keeps its run, but the sweep analyses it again with the defaults instead of reusing that
+    spray.nc, so one sweep.nc never mixes definitions."""
+    import xarray as xr
+
+    from mpscupy.cli import main
+
+    case = tmp_path / "theta-60"
+    args = ("impinging-jets", {**BASE, "theta": 60}, case, T_END, EVERY, "numpy")
+    first = run_case(*args)
+    assert first["status"] == "completed"
+
+    def window():
+        with xr.open_dataset(case / "spray.nc", engine="h5netcdf") as ds:
+            return ds.attrs["angle_window"].tolist()
+
+    assert window() == [0.3, 0.8]
+    assert main(["analyze", str(case), "--angle-window", "0.1,0.4"]) == 0
+    assert window() == [0.1, 0.4]
+    again = run_case(*args)
+    assert again["action"] == "skipped" and again["new_steps"] == 0 and window() == [0.3, 0.8]
+    for key, value in first["metrics"].items():
+        np.testing.assert_array_equal(np.asarray(again["metrics"][key]), np.asarray(value))
+
+
 def test_completed_case_carried_without_snapshots_is_skipped(tmp_path):
     """A finished case whose particles.h5 stayed on another machine (run.json + spray.nc
     carried) is skipped with its recorded metrics; without spray.nc it is run again."""
