@@ -6,8 +6,8 @@ tau_t: the pair forces across a cut normal to the surface (through the middle of
 unit length of surface, for each of the two free faces); tau_n: the pair forces across cuts
 parallel to the top face, integrated through its band. Both per sigma with the stage's B, so on the
 perfect lattice tau_t - tau_n = 1 (Kirkwood-Buff; ``mpscupy.physics.csf.band_tensions``). The
-pair forces are those of ``ContinuumSurfaceForce.stress_acceleration`` (checked: their per-particle
-sums equal the stage's acceleration). Results: benchmarks/RESULTS.md, session 5.
+pair forces are the stage's own (``ContinuumSurfaceForce.stress_pairs``). Results:
+benchmarks/RESULTS.md, session 5.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from mpscupy.backends import get_backend  # noqa: E402
 from mpscupy.neighbors import find_pairs  # noqa: E402
 from mpscupy.physics.base import StageContext  # noqa: E402
-from mpscupy.physics.csf import ContinuumSurfaceForce, band_tensions, stress_weight  # noqa: E402
+from mpscupy.physics.csf import ContinuumSurfaceForce, band_tensions  # noqa: E402
 from mpscupy.scenes import make_case  # noqa: E402
 
 L0 = 1e-4
@@ -30,29 +30,16 @@ BK = get_backend("numpy")
 
 
 def pair_forces(x: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(i, j, F): the stress pairs' force on i from j per unit volume of i, sigma = rho = 1."""
+    """(i, j, F): the stress pairs' force on i from j per unit volume of i, sigma = rho = 1
+    (``ContinuumSurfaceForce.stress_pairs``, the terms the stage sums)."""
     p = make_case("droplet", dim=dim, R=1e-3, l0=L0, surface_tension_model="csf", csf_form="stress").params
-    p = {**p, "sigma": 1.0, "rho": 1.0}
-    st = ContinuumSurfaceForce(p)
+    st = ContinuumSurfaceForce({**p, "sigma": 1.0, "rho": 1.0})
     pr = find_pairs(x, st.re, BK)
     dx, r = pr.update(x)
     n = len(x)
     ctx = StageContext(BK, x, np.zeros_like(x), pr.i, pr.j, dx, r, n, slice(0, n), dim, L0, 1e-6, 0.0)
-    g, ok, s = st.colour_gradient(ctx)
-    _, _, valid, jl = st.averaged_normal(ctx, g, ok, s)
-    gm = np.sqrt((g * g).sum(axis=1))
-    w = np.where(valid, gm, 0.0)
-    nhat = g / np.maximum(gm, 1e-300)[:, None]
-    ni, nj = nhat[ctx.i], nhat[jl]
-    wi, wj = w[ctx.i], np.where(ok, w[jl], 0.0)
-    r2 = np.where(ok, r * r, 1.0)
-    tt = (wi + wj) - (wi * (ni * dx).sum(1) ** 2 + wj * (nj * dx).sum(1) ** 2) / r2
-    h = np.where(ok, stress_weight(r, st.re), 0.0)
-    F = st.D * st.B * dx * (tt * h)[:, None]
-    summed = np.stack([np.bincount(pr.i, F[:, c], minlength=n) for c in range(dim)], axis=1)
-    tol = 1e-9 * np.abs(summed).max()
-    np.testing.assert_allclose(summed, st.stress_acceleration(ctx), rtol=1e-12, atol=tol)
-    return pr.i, pr.j, F
+    pair, coef = st.stress_pairs(ctx)
+    return pr.i, pr.j, coef * pair
 
 
 def measure(x: np.ndarray, dim: int) -> tuple[float, float]:

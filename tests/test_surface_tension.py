@@ -254,3 +254,21 @@ def test_droplet_script_pressure_shells():
     total, count = mod.shell_sums(rad, 10 * rad, np.arange(4.0))
     np.testing.assert_array_equal(count, [2, 2, 2])  # 9.0 beyond the last edge joins the last shell
     np.testing.assert_allclose(total, [11.0, 25.0, 117.0])
+
+
+def test_droplet_script_stress_balance_of_the_csf_disk():
+    """The droplet script's mechanical balance of the stress CSF: on the lattice disk (R = 10 l0)
+    the pairs' virial stress gives a tension of 0.94 sigma and asks for 1.04 sigma/R inside
+    (measured); a wrong factor of the virial (1/2) or of the curvature (d - 1) would show."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "validation" / "droplet.py"
+    spec = importlib.util.spec_from_file_location("droplet_validation", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    case = make_case("droplet", dim=2, R=1e-3, l0=1e-4, surface_tension_model="csf", csf_form="stress")
+    p = case.params
+    gamma, p_mech = mod.csf_stress_balance(case.build().position, p)
+    assert gamma / p["sigma"] == pytest.approx(0.940, abs=0.005)
+    assert p_mech / (p["sigma"] / p["R"]) == pytest.approx(1.042, abs=0.005)

@@ -208,7 +208,13 @@ class ContinuumSurfaceForce(SurfaceForce):
     def stress_acceleration(self, ctx: StageContext) -> Any:
         """B D sigma/rho sum_j dx (dx . (T_i + T_j) . dx / r^2) h, T = |grad c| (I - nhat nhat) where
         valid: the tension of the pair along the pair's own direction."""
-        bk, xp = ctx.backend, ctx.backend.xp
+        pair, coef = self.stress_pairs(ctx)
+        return coef * ctx.backend.segment_sum(ctx.i, pair, ctx.n_fluid)
+
+    def stress_pairs(self, ctx: StageContext) -> tuple[Any, float]:
+        """The pair terms of :meth:`stress_acceleration` and their factor: coef * pair[k] is the
+        acceleration of i(k) from j(k) (antisymmetric; the pair virial of the surface stress)."""
+        xp = ctx.backend.xp
         g, ok, s = self.colour_gradient(ctx)
         _, _, valid, jl = self.averaged_normal(ctx, g, ok, s)
         gm = xp.sqrt((g * g).sum(axis=1))
@@ -224,7 +230,7 @@ class ContinuumSurfaceForce(SurfaceForce):
         h = xp.where(ok, stress_weight(ctx.r, self.re, xp), 0.0)
         coef = self.D * self.B * self.sigma / self.rho
         # central pairs: each pulls along its own dx (a string's lateral stiffness)
-        return coef * bk.segment_sum(ctx.i, dx * (tt * h)[:, None], ctx.n_fluid)
+        return dx * (tt * h)[:, None], coef
 
     def acceleration(self, ctx: StageContext) -> Any:
         # no fused kernel: pair-sized xp expressions on every backend (ctx.dx is built on demand)

@@ -193,13 +193,47 @@ def shell_sums(rad: np.ndarray, values: np.ndarray, edges: np.ndarray) -> tuple[
     return np.bincount(k, values, minlength=n), np.bincount(k, minlength=n).astype(float)
 
 
+def csf_stress_balance(x: np.ndarray, p: dict) -> tuple[float, float]:
+    """(gamma, p_mech) of a drop held by the stress CSF (``csf_form=stress``): the virial stress of
+    its pairs, S_i = 1/2 sum_j rho a_ij (x_j - x_i), averaged in 1 l0 shells about the centre into
+    a field, gives the drop's tension gamma = int (S_tt - S_rr) dr [N/m] and the interior pressure
+    that mechanical balance of that stress asks for, p_mech = (d - 1) int (S_tt - S_rr)/r dr [Pa]."""
+    from mpscupy.backends import get_backend
+    from mpscupy.physics.base import StageContext
+    from mpscupy.physics.csf import ContinuumSurfaceForce
+
+    bk = get_backend("numpy")
+    l0, R, d = p["l0"], p["R"], p["dim"]
+    st = ContinuumSurfaceForce(p)
+    pr = find_pairs(x, st.re, bk)
+    dx, r = pr.update(x)
+    n = len(x)
+    ctx = StageContext(bk, x, np.zeros_like(x), pr.i, pr.j, dx, r, n, slice(0, n), d, l0, 1e-6, 0.0)
+    pair, coef = st.stress_pairs(ctx)
+    S = np.zeros((n, d, d))
+    np.add.at(S, pr.i, 0.5 * p["rho"] * coef * pair[:, :, None] * dx[:, None, :])
+    rv = x - x.mean(axis=0)
+    rad = np.linalg.norm(rv, axis=1)
+    nr = rv / np.maximum(rad, 1e-30)[:, None]
+    srr = np.einsum("ni,nij,nj->n", nr, S, nr)
+    stt = (np.trace(S, axis1=1, axis2=2) - srr) / (d - 1)
+    edges = np.arange(0.0, R / l0 + 4.0) * l0
+    total, _ = shell_sums(rad, stt - srr, edges)
+    ring = edges[1:] ** d - edges[:-1] ** d
+    field = total * l0**d / (np.pi * ring if d == 2 else 4.0 / 3.0 * np.pi * ring)
+    rc = 0.5 * (edges[1:] + edges[:-1])
+    return float((field * l0).sum()), float((d - 1) * (field / rc * l0).sum())
+
+
 def circle(args, extra, res: dict, p: dict, n0: float) -> None:
     """Circle at rest: PPE, cohesive and mechanical pressure inside; kinetic energy (noise)."""
     l0, R, d = p["l0"], p["R"], p["dim"]
     sim, samples, wall, _ = run("circle", args, extra)
     re_st = p["re_st"] * l0
     C = coefficient(d, p["sigma"], l0, re_st)
-    ppe, cohesive, mech, ke = [], [], [], []
+    ppe, cohesive, mech, ke, tension = [], [], [], [], []
+    # the potential's virial means nothing for the stress CSF, which has its own stress balance
+    stress_csf = p.get("surface_tension_model") == "csf" and p.get("csf_form") == "stress"
     # the PPE pressure against the distance from the centre, in 1 l0 shells: whether the inner
     # region has reached its plateau (the surface force reaches about 5 l0 into the drop)
     edges = np.arange(0.0, R / l0 + 2.0) * l0
@@ -212,6 +246,13 @@ def circle(args, extra, res: dict, p: dict, n0: float) -> None:
         total, count = shell_sums(rad, h["pressure"], edges)
         shell_sum += total
         shell_n += count
+        ppe.append(h["pressure"][inner].mean())
+        ke.append(0.5 * p["rho"] * l0**d * (h["velocity"] ** 2).sum())
+        if stress_csf:
+            gam, pm = csf_stress_balance(x, p)
+            tension.append(gam)
+            mech.append(pm)
+            continue
         pr = find_pairs(x, max(re_st, p["re_n"] * l0))
         # virial pressure of the potential pair forces, (1/(2 d l0^d)) sum_j r_ij . F_ij
         vir = (
@@ -226,10 +267,8 @@ def circle(args, extra, res: dict, p: dict, n0: float) -> None:
             p_vir = np.bincount(pr.i, (pp[pr.i] + pp[pr.j]) * w, minlength=len(x)) / (2 * n0)
         else:
             p_vir = pp  # not a pair force: take the PPE pressure itself
-        ppe.append(pp[inner].mean())
         cohesive.append(-vir[inner].mean())
         mech.append((p_vir + vir)[inner].mean())
-        ke.append(0.5 * p["rho"] * l0**d * (h["velocity"] ** 2).sum())
     laplace = p["sigma"] / R * (1 if d == 2 else 2)
     profile = shell_sum / np.maximum(shell_n, 1) / laplace
     core = np.flatnonzero(edges[1:] <= 0.5 * R)  # shells inside R/2
@@ -240,11 +279,15 @@ def circle(args, extra, res: dict, p: dict, n0: float) -> None:
         # the same over the shells inside R/2 (particle-weighted), and shell by shell from the centre
         ppe_ratio_core=float(shell_sum[core].sum() / max(shell_n[core].sum(), 1) / laplace),
         ppe_profile_per_l0=[round(float(v), 4) for v in profile],
-        cohesive_pressure=float(np.mean(cohesive)),
-        cohesive_ratio=float(np.mean(cohesive) / laplace),
+        # potential: minus its pair virial (of order sigma/l0); stress CSF: none
+        cohesive_pressure=float(np.mean(cohesive)) if cohesive else None,
+        cohesive_ratio=float(np.mean(cohesive) / laplace) if cohesive else None,
+        # potential: the virial of the pressure and potential pairs; stress CSF: p_mech of
+        # csf_stress_balance (what the PPE pressure would be if it balanced the surface stress)
         mechanical_pressure=float(np.mean(mech)),
         mechanical_ratio=float(np.mean(mech) / laplace),
         mechanical_ratio_std=float(np.std(mech) / laplace),
+        tension_ratio=float(np.mean(tension) / p["sigma"]) if tension else None,
         kinetic_energy_mean=float(np.mean(ke)),
         kinetic_energy_per_surface_energy=float(
             np.mean(ke) / (p["sigma"] * (2 * np.pi * R if d == 2 else 4 * np.pi * R**2))
