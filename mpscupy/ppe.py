@@ -193,24 +193,26 @@ class PPEFreeOperator(PPEOperator):
         re: float, rmin: float, c: float,
     ) -> None:  # fmt: skip
         super().__init__(backend, offsets, col, None, diag)
-        self._geom = (x, offsets, col, row0, dim, re, rmin, c)
+        self.x, self.row0, self.dim, self.re, self.rmin, self.c = x, row0, dim, re, rmin, c
+
+    def _args(self) -> tuple:
+        return (self.x, self.offsets, self.col, self.row0, self.dim, self.re, self.rmin, self.c, self.diag)
 
     def matvec_into(self, v: Any, out: Any) -> Any:
-        return self.backend.kernels.matvec_free(*self._geom, self.diag, v, out)
+        return self.backend.kernels.matvec_free(*self._args(), v, out)
 
     def matvec_dot(self, v: Any, out: Any, ws: Any) -> Any:
-        return self.backend.kernels.matvec_free_dot(*self._geom, self.diag, v, out, ws)
+        return self.backend.kernels.matvec_free_dot(*self._args(), v, out, ws)
 
     def values(self) -> Any:
-        """The off-diagonal values -c w(r_ij) (float64) that the products use."""
-        xp = self.backend.xp
-        x, offsets, col, row0, _, re, rmin, c = self._geom
-        nnz = int(col.shape[0])
-        row = xp.searchsorted(offsets[1:], xp.arange(nnz), side="right")
-        jl = col.astype(xp.int64)
-        dx = x[row0 + jl] - x[row0 + row]
-        r = xp.sqrt((dx * dx).sum(axis=1))
-        return -c * xp.where(r < re, re / xp.maximum(r, rmin) - 1.0, 0.0)
+        """The off-diagonal values -c w(r_ij) (float64) that the products use (the xp kernels'
+        expressions, which the CUDA kernel rounds alike)."""
+        from mpscupy.backends.xp_kernels import XpKernels
+
+        _, val = XpKernels(self.backend).free_values(
+            self.x, self.offsets, self.col, self.row0, self.re, self.rmin, self.c
+        )
+        return val
 
     def tocsr(self) -> Any:
         return PPEOperator(self.backend, self.offsets, self.col, self.values(), self.diag).tocsr()

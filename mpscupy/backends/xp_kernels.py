@@ -145,16 +145,19 @@ class XpKernels:
             val = val.astype(xp.float32)
         return offsets, jl[keep].astype(xp.int32), val, diag, b
 
-    def matvec_free(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out):  # noqa: ANN001, ANN201
-        """out = diag v + sum over the stored columns of (-c w(r_ij)) v_j, the weights recomputed
-        from x with :meth:`ppe_build`'s expressions (``ppe_values=free``)."""
+    def free_values(self, x, offsets, col, row0, re, rmin, c):  # noqa: ANN001, ANN201
+        """(row, values): each stored entry's row and its value -c w(r_ij) recomputed from x with
+        :meth:`ppe_build`'s expressions (the same bits; ``ppe_values=free``)."""
         xp = self.xp
-        m = int(diag.shape[0])
         row = xp.searchsorted(offsets[1:], xp.arange(int(col.shape[0])), side="right")
         jl = col.astype(xp.int64)
         dx = x[row0 + jl] - x[row0 + row]
-        w = self._weight(xp.sqrt((dx * dx).sum(axis=1)), re, rmin)
-        out[...] = diag * v + self.bk.segment_sum(row, -c * w * v[jl], m)
+        return row, -c * self._weight(xp.sqrt((dx * dx).sum(axis=1)), re, rmin)
+
+    def matvec_free(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out):  # noqa: ANN001, ANN201
+        """out = diag v + sum over the stored columns of (-c w(r_ij)) v_j (:meth:`free_values`)."""
+        row, val = self.free_values(x, offsets, col, row0, re, rmin, c)
+        out[...] = diag * v + self.bk.segment_sum(row, val * v[col], int(diag.shape[0]))
         return out
 
     def matvec_free_dot(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out, ws):  # noqa: ANN001, ANN201
