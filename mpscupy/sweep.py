@@ -310,11 +310,11 @@ def _spray_reusable(case_dir: Path, from_time: float | None) -> bool:
     )
     try:
         with xr.open_dataset(spray, engine="h5netcdf") as ds:
-            rule, first = ds.attrs.get("from_time_rule"), ds.attrs.get("from_time")
-            last = float(ds["time"].values.max()) if ds.sizes.get("time") else math.nan
             attrs = dict(ds.attrs)
+            last = float(ds["time"].values.max()) if ds.sizes.get("time") else math.nan
     except (OSError, ValueError, RuntimeError, KeyError):
         return False
+    rule, first = attrs.get("from_time_rule"), attrs.get("from_time")
     if not _default_metric_options(attrs):
         return False  # e.g. re-analysed with another --angle-window: the sweep's metrics are the defaults
     if spray.stat().st_mtime < newest:
