@@ -495,6 +495,22 @@ class CupyBackend(Backend):
         same pairs in the same order as the chunked xp expansion, without its (n, 3^(d-1))
         start/end tables or any O(candidates) temporaries.
         """
+        args, offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius)
+        launch(0, offsets, counts, None)
+        cp.cumsum(counts, out=offsets[1:])
+        m = int(offsets[-1].get())
+        size = max(m, 1)
+        out = (
+            cp.empty(size, dtype=cp.int32),
+            cp.empty(size, dtype=cp.int32),
+            cp.empty(size, dtype=cp.float64),
+        )
+        if m:
+            launch(1, offsets, counts, out)
+        return out[0][:m], out[1][:m], out[2][:m], offsets
+
+    def _pair_launch(self, x: Any, order: Any, sorted_keys: Any, strides: list[int], radius: float):
+        """Arguments of the two ``cell_pairs`` passes and a launcher (shared with the profile)."""
         n, dim = int(x.shape[0]), int(x.shape[1])
         xs = cp.ascontiguousarray(cp.asarray(x, dtype=cp.float64)[order])
         order32 = order.astype(cp.int32)
@@ -512,15 +528,42 @@ class CupyBackend(Backend):
         dummy_i, dummy_r = cp.zeros(1, dtype=cp.int32), cp.zeros(1, dtype=cp.float64)
         args = (xs, order32, skeys, cp.int64(s1), cp.int64(s2), cp.int32(n), cp.int32(dim))
         args += (cp.float64(rmax), cp.float64(rmax2))
-        kern((blocks,), (threads,), (*args, cp.int32(0), offsets, counts, dummy_i, dummy_i, dummy_r))
-        cp.cumsum(counts, out=offsets[1:])
+
+        def launch(fill: int, offsets: Any, counts: Any, out: Any) -> None:
+            oi, oj, orr = out if out is not None else (dummy_i, dummy_i, dummy_r)
+            kern((blocks,), (threads,), (*args, cp.int32(fill), offsets, counts, oi, oj, orr))
+
+        return args, offsets, counts, launch
+
+    def cell_pairs_profile(
+        self, x: Any, order: Any, sorted_keys: Any, strides: list[int], radius: float, repeat: int = 5
+    ) -> dict[str, float]:
+        """Median milliseconds of the pieces of :meth:`cell_pairs` (benchmarks/profile_neighbors.py)."""
+        import statistics
+        import time
+
+        def ms(fn: Any) -> float:
+            fn()
+            t = []
+            for _ in range(repeat):
+                cp.cuda.Device().synchronize()
+                t0 = time.perf_counter()
+                fn()
+                cp.cuda.Device().synchronize()
+                t.append((time.perf_counter() - t0) * 1e3)
+            return statistics.median(t)
+
+        _, offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius)
+        out = {"setup (gather, casts)": ms(lambda: self._pair_launch(x, order, sorted_keys, strides, radius))}
+        out["count pass"] = ms(lambda: launch(0, offsets, counts, None))
+        out["scan + host sync"] = ms(lambda: (cp.cumsum(counts, out=offsets[1:]), int(offsets[-1].get())))
         m = int(offsets[-1].get())
-        out_i = cp.empty(max(m, 1), dtype=cp.int32)
-        out_j = cp.empty(max(m, 1), dtype=cp.int32)
-        out_r = cp.empty(max(m, 1), dtype=cp.float64)
-        if m:
-            kern((blocks,), (threads,), (*args, cp.int32(1), offsets, counts, out_i, out_j, out_r))
-        return out_i[:m], out_j[:m], out_r[:m], offsets
+        bufs = (cp.empty(m, dtype=cp.int32), cp.empty(m, dtype=cp.int32), cp.empty(m, dtype=cp.float64))
+        out["allocate outputs"] = ms(
+            lambda: (cp.empty(m, dtype=cp.int32), cp.empty(m, dtype=cp.int32), cp.empty(m, dtype=cp.float64))
+        )
+        out["fill pass"] = ms(lambda: launch(1, offsets, counts, bufs))
+        return out
 
     def memory_info(self) -> dict[str, float]:
         pool = cp.get_default_memory_pool()

@@ -1,0 +1,129 @@
+"""Where the neighbour stage's time goes, piece by piece, on a real jets state.
+
+    python benchmarks/profile_neighbors.py --case impinging-jets:preset=paper,jet_length=0.045 --backend cupy
+
+The case is built and warmed up (15 steps by default, so that the inflow has run), then the
+pieces of ``find_pairs`` at the step's search radius (re_max + skin) are timed one by one with
+the device synchronised around each (median of --repeat): the finiteness check and bounds, the
+cell keys, the argsort, the sorted-position gather and the compiled expansion (count pass, scan,
+fill pass); then the whole call at other radii and, where the backend has it, with other cell
+sizes (``cell_split``). Prints one line a piece; --csv appends the rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_step import parse_case  # noqa: E402
+from common import append_csv  # noqa: E402
+
+import mpscupy  # noqa: E402
+from mpscupy import Simulation, make_case  # noqa: E402
+from mpscupy.backends import get_backend  # noqa: E402
+from mpscupy.neighbors import find_pairs  # noqa: E402
+
+
+def _median_ms(bk, fn, repeat: int) -> float:
+    fn()  # compile / allocate once
+    out = []
+    for _ in range(repeat):
+        bk.synchronize()
+        t0 = time.perf_counter()
+        fn()
+        bk.synchronize()
+        out.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--case", required=True)
+    ap.add_argument("--backend", default="cupy")
+    ap.add_argument("--warmup", type=int, default=15)
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--csv", default=None)
+    args = ap.parse_args()
+    name, params = parse_case(args.case)
+    bk = get_backend(args.backend)
+    xp = bk.xp
+    sim = Simulation(make_case(name, params), backend=bk)
+    for _ in range(args.warmup):
+        sim.step()
+    st = sim.state
+    x = st.position[: st.n]
+    stepper = sim.method
+    l0 = stepper.l0
+    radius = stepper.re_max + stepper.skin
+    n, dim = int(x.shape[0]), int(x.shape[1])
+    rows: list[dict] = []
+
+    def record(piece: str, ms: float, **extra) -> None:
+        rows.append({"piece": piece, "ms": round(ms, 4), "n": n, "radius_l0": round(radius / l0, 3), **extra})
+        print(f"{piece:<34s} {ms:8.3f} ms  {extra if extra else ''}")
+
+    pairs = find_pairs(x, radius, bk)
+    print(
+        f"{args.case} on {bk.device_name}: N = {n}, radius {radius / l0:.2f} l0, {len(pairs):,} pairs "
+        f"({len(pairs) / n:.1f} a particle)"
+    )
+    record(
+        "find_pairs (whole)", _median_ms(bk, lambda: find_pairs(x, radius, bk), args.repeat), pairs=len(pairs)
+    )
+    record("isfinite.all + host", _median_ms(bk, lambda: bool(xp.isfinite(x).all()), args.repeat))
+    record(
+        "min/max + host",
+        _median_ms(bk, lambda: (bk.to_host(x.min(axis=0)), bk.to_host(x.max(axis=0))), args.repeat),
+    )
+    lo = x.min(axis=0)
+    hi_h, lo_h = bk.to_host(x.max(axis=0)), bk.to_host(lo)
+    import numpy as np
+
+    dims = (np.floor((hi_h - lo_h) / radius).astype(np.int64) + 3).tolist()
+    strides = [1]
+    for k in range(1, dim):
+        strides.append(strides[-1] * dims[k - 1])
+
+    def keys():
+        cell = (xp.floor((x - lo) / radius)).astype(xp.int64) + 1
+        key = cell[:, 0].copy()
+        for k in range(1, dim):
+            key += cell[:, k] * strides[k]
+        return key
+
+    record("cell keys", _median_ms(bk, keys, args.repeat))
+    key = keys()
+    record("argsort", _median_ms(bk, lambda: xp.argsort(key), args.repeat))
+    order = xp.argsort(key)
+    sk = key[order]
+    cell_pairs = getattr(bk, "cell_pairs", None)
+    if cell_pairs is not None:
+        record("gather sorted positions", _median_ms(bk, lambda: xp.ascontiguousarray(x[order]), args.repeat))
+        record(
+            "cell_pairs (count+scan+fill)",
+            _median_ms(bk, lambda: cell_pairs(x, order, sk, strides, radius), args.repeat),
+        )
+        prof = getattr(bk, "cell_pairs_profile", None)
+        if prof is not None:
+            for piece, ms in prof(x, order, sk, strides, radius, args.repeat).items():
+                record(f"  {piece}", ms)
+    for r_l0 in (2.1, 3.1, 3.6, 4.1):
+        record(
+            f"find_pairs at {r_l0} l0",
+            _median_ms(bk, lambda r_l0=r_l0: find_pairs(x, r_l0 * l0, bk), args.repeat),
+        )
+    if args.csv:
+        info = {"device": bk.device_name, "version": mpscupy.__version__, "case": args.case}
+        append_csv(
+            Path(args.csv), [{**info, **r} for r in rows], list({**info, **rows[0]}.keys()) + ["pairs"]
+        )
+
+
+if __name__ == "__main__":
+    main()
