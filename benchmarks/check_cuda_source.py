@@ -1,5 +1,5 @@
-"""Compile the CUDA source of the fused kernels (``mpscupy.backends.cuda_source.SOURCE``) to PTX
-without a GPU or cupy, and check that every kernel of ``KERNELS`` is in it.
+"""Compile the CUDA source of the fused kernels and of the pair search (``mpscupy.backends.cuda_source``
+``SOURCE`` and ``PAIR_SOURCE``) to PTX without a GPU or cupy, and check that every kernel is in it.
 
     python benchmarks/check_cuda_source.py [--arch compute_90] [--nvcc]
 
@@ -27,7 +27,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from mpscupy.backends.cuda_source import KERNELS, SOURCE  # noqa: E402
+from mpscupy.backends.cuda_source import KERNELS, PAIR_SOURCE  # noqa: E402
+from mpscupy.backends.cuda_source import SOURCE as PHYSICS_SOURCE  # noqa: E402
+
+# the two modules the backend compiles, checked as one translation unit (no shared names)
+SOURCE = PHYSICS_SOURCE + PAIR_SOURCE
+ENTRIES = (*KERNELS, "cell_pairs")
 
 OPTIONS = ("--fmad=false",)
 
@@ -119,7 +124,7 @@ def main() -> int:
         print(log or "compilation failed with an empty log")
         return 1
     entries = set(re.findall(r"\.entry\s+(\w+)", ptx))
-    missing = [k for k in KERNELS if k not in entries]
+    missing = [k for k in ENTRIES if k not in entries]
     if missing:
         print(f"kernels missing from the PTX: {', '.join(missing)}")
         return 1

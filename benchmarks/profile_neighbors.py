@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -83,36 +85,34 @@ def main() -> None:
     )
     lo = x.min(axis=0)
     hi_h, lo_h = bk.to_host(x.max(axis=0)), bk.to_host(lo)
-    import numpy as np
-
-    dims = (np.floor((hi_h - lo_h) / radius).astype(np.int64) + 3).tolist()
-    strides = [1]
-    for k in range(1, dim):
-        strides.append(strides[-1] * dims[k - 1])
-
-    def keys():
-        cell = (xp.floor((x - lo) / radius)).astype(xp.int64) + 1
-        key = cell[:, 0].copy()
+    for split in (1, 2):
+        h = radius / split
+        dims = (np.floor((hi_h - lo_h) / h).astype(np.int64) + 1 + 2 * split).tolist()
+        strides = [1]
         for k in range(1, dim):
-            key += cell[:, k] * strides[k]
-        return key
+            strides.append(strides[-1] * dims[k - 1])
 
-    record("cell keys", _median_ms(bk, keys, args.repeat))
-    key = keys()
-    record("argsort", _median_ms(bk, lambda: xp.argsort(key), args.repeat))
-    order = xp.argsort(key)
-    sk = key[order]
-    cell_pairs = getattr(bk, "cell_pairs", None)
-    if cell_pairs is not None:
-        record("gather sorted positions", _median_ms(bk, lambda: xp.ascontiguousarray(x[order]), args.repeat))
+        def keys(h=h, split=split, strides=strides):
+            cell = (xp.floor((x - lo) / h)).astype(xp.int64) + split
+            key = cell[:, 0].copy()
+            for k in range(1, dim):
+                key += cell[:, k] * strides[k]
+            return key
+
+        tag = f"[cell_split {split}]"
         record(
-            "cell_pairs (count+scan+fill)",
-            _median_ms(bk, lambda: cell_pairs(x, order, sk, strides, radius), args.repeat),
+            f"find_pairs {tag}",
+            _median_ms(bk, lambda s=split: find_pairs(x, radius, bk, cell_split=s), args.repeat),
         )
+        record(f"  cell keys {tag}", _median_ms(bk, keys, args.repeat))
+        key = keys()
+        record(f"  argsort {tag}", _median_ms(bk, lambda key=key: xp.argsort(key), args.repeat))
+        order = xp.argsort(key)
+        sk = key[order]
         prof = getattr(bk, "cell_pairs_profile", None)
         if prof is not None:
-            for piece, ms in prof(x, order, sk, strides, radius, args.repeat).items():
-                record(f"  {piece}", ms)
+            for piece, ms in prof(x, order, sk, strides, radius, split, lo_h, args.repeat).items():
+                record(f"  {piece} {tag}", ms)
     for r_l0 in (2.1, 3.1, 3.6, 4.1):
         record(
             f"find_pairs at {r_l0} l0",

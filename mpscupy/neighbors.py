@@ -1,9 +1,12 @@
 """Sort-based cell-list neighbour search, written once in ``xp``.
 
-Particles are binned into cubic cells of edge ``radius``; cells get a linear key
-(x fastest), particles are argsorted by key, and for every particle the 3^(d-1)
-rows of three x-adjacent cells are located with two ``searchsorted`` calls each
-(x-adjacent cells are contiguous in key order, so one row is one range). The
+Particles are binned into cubic cells of edge ``radius / cell_split``; cells get a
+linear key (x fastest), particles are argsorted by key, and for every particle the
+(2 s + 1)^(d-1) rows of 2 s + 1 x-adjacent cells (s = ``cell_split``) are located with
+two ``searchsorted`` calls each (x-adjacent cells are contiguous in key order, so one
+row is one range). Smaller cells hold fewer candidates that are out of reach (27 r^3
+of them per particle at s = 1 in 3D against 15.6 r^3 at s = 2, for a sphere of
+4.2 r^3), at the price of more, shorter rows. The
 candidate pairs those ranges contain are expanded and distance-filtered in
 chunks of at most ``max_candidates`` so that memory stays bounded however many
 particles share a cell: peak memory is O(N 3^(d-1) + max_candidates + pairs).
@@ -82,6 +85,7 @@ def find_pairs(
     *,
     max_candidates: int | None = None,
     method: str = "auto",
+    cell_split: int | None = None,
 ) -> Pairs:
     """Find every ordered pair of particles closer than ``radius``.
 
@@ -93,6 +97,9 @@ def find_pairs(
     max_candidates : most candidate pairs held at once (memory bound).
     method : ``"xp"`` forces the portable cell-list code; ``"auto"`` uses the
         backend's compiled fast path where it has one (tested equal to ``"xp"``).
+    cell_split : cells of edge radius / cell_split (default: the backend's
+        ``cell_split``, else 1). The pairs are the same for every value; the compiled
+        path keeps the xp code's order at the same value.
     """
     bk = get_backend(backend)
     xp = bk.xp
@@ -106,6 +113,10 @@ def find_pairs(
         return _empty(bk, n, radius, x.dtype)
     if method not in ("auto", "xp"):
         raise ValueError(f"unknown neighbour method {method!r}")
+    split = int(cell_split if cell_split is not None else getattr(bk, "cell_split", 1))
+    if split < 1:
+        raise ValueError(f"cell_split must be a positive integer, got {cell_split}")
+    h = float(radius) / split
     native = getattr(bk, "native_pairs", None) if method == "auto" else None
     if native is not None:
         if not bool(bk.xp.isfinite(x).all()):
@@ -119,11 +130,11 @@ def find_pairs(
     lo_h, hi_h = bk.to_host(lo), bk.to_host(hi)
     if not (np.all(np.isfinite(lo_h)) and np.all(np.isfinite(hi_h))):
         raise ValueError("positions contain NaN or inf")
-    # one empty cell of padding on each side keeps every neighbour key in range
-    dims = (np.floor((hi_h - lo_h) / radius).astype(np.int64) + 3).tolist()
+    # split empty cells of padding on each side keep every neighbour key in range
+    dims = (np.floor((hi_h - lo_h) / h).astype(np.int64) + 1 + 2 * split).tolist()
     if float(np.prod(np.asarray(dims, dtype=np.float64))) >= 2.0**62:
         raise ValueError("domain too large for the cell grid at this radius")
-    cell = (xp.floor((x - lo) / radius)).astype(xp.int64) + 1
+    cell = (xp.floor((x - lo) / h)).astype(xp.int64) + split
     strides = [1]
     for k in range(1, dim):
         strides.append(strides[-1] * dims[k - 1])
@@ -133,22 +144,33 @@ def find_pairs(
     order = xp.argsort(key, kind="stable") if bk.name == "numpy" else xp.argsort(key)
     sorted_keys = key[order]
     cell_pairs = getattr(bk, "cell_pairs", None) if method == "auto" else None
-    if cell_pairs is not None:
-        # compiled expansion (a warp per particle, count then fill, the row bounds found in
-        # the kernel); the same pairs in the same order as the chunked xp code below, which
-        # the tests check
-        i, j, r, indptr = cell_pairs(x, order, sorted_keys, strides, float(radius))
+    if cell_pairs is not None and (2 * split + 1) ** (dim - 1) <= 32:
+        # compiled expansion (a warp per particle, a lane per row, count then fill); the same
+        # pairs in the same order as the chunked xp code below, which the tests check
+        i, j, r, indptr = cell_pairs(x, order, sorted_keys, strides, float(radius), split, lo_h)
         return Pairs(i, j, r, indptr, n, radius, bk)
 
-    # One row of three x-adjacent cells per (dy, dz) offset: keys [k-1, k+1].
-    rows = list(itertools.product((-1, 0, 1), repeat=dim - 1))
+    # One row of 2 split + 1 x-adjacent cells per (dy, dz) offset: keys [k - split, k + split].
+    rows = list(itertools.product(range(-split, split + 1), repeat=dim - 1))
     n_rows = len(rows)
     starts = xp.empty((n, n_rows), dtype=xp.int64)
     ends = xp.empty((n, n_rows), dtype=xp.int64)
+    # each particle's position inside its cell, in cell units (in [0, 1) up to rounding), to
+    # skip the rows no point of which can be within radius (the compiled path's same test)
+    frac = [(x[:, k] - lo[k]) / h - (cell[:, k] - split) for k in range(1, dim)]
     for c, off in enumerate(rows):
         shift = sum(o * s for o, s in zip(off, strides[1:]))
-        starts[:, c] = xp.searchsorted(sorted_keys, key + (shift - 1), side="left")
-        ends[:, c] = xp.searchsorted(sorted_keys, key + (shift + 1), side="right")
+        starts[:, c] = xp.searchsorted(sorted_keys, key + (shift - split), side="left")
+        ends[:, c] = xp.searchsorted(sorted_keys, key + (shift + split), side="right")
+        gap2 = None
+        for o, u in zip(off, frac):
+            if o:
+                g = xp.maximum(o - u if o > 0 else u - (o + 1), 0.0)
+                gap2 = g * g if gap2 is None else gap2 + g * g
+        if gap2 is not None:
+            # the margin keeps every row the binning's rounding could bring within reach
+            far = gap2 > split * split * (1.0 + 1e-6)
+            ends[:, c] = xp.where(far, starts[:, c], ends[:, c])
     counts = ends - starts
     per_particle = counts.sum(axis=1)
     cum = xp.cumsum(per_particle)

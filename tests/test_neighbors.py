@@ -28,32 +28,39 @@ def check(backend, x, radius, **kw):
     return p
 
 
+@pytest.mark.parametrize("split", [1, 2, 3])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_random_points(backend, dim):
+def test_random_points(backend, dim, split):
     rng = np.random.default_rng(1 + dim)
     x = rng.random((700, dim))
-    check(backend, x, 0.13)
+    check(backend, x, 0.13, cell_split=split)
 
 
+@pytest.mark.parametrize("split", [1, 2])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_clustered_points(backend, dim):
+def test_clustered_points(backend, dim, split):
     rng = np.random.default_rng(7)
     centres = rng.random((5, dim)) * 10
     x = np.concatenate([c + 0.05 * rng.standard_normal((120, dim)) for c in centres])
     # small chunks force the chunked path through dense cells
-    check(backend, x, 0.08, max_candidates=997)
+    check(backend, x, 0.08, max_candidates=997, cell_split=split)
 
 
+@pytest.mark.parametrize("split", [1, 2, 3])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_lattice_and_cell_boundaries(backend, dim):
-    # lattice spacing equal to the radius puts points exactly on cell faces and
-    # exactly at distance radius (excluded: r < radius is strict)
+def test_lattice_and_cell_boundaries(backend, dim, split):
+    # lattice spacing equal to the radius (or a multiple of the cell edge radius / split)
+    # puts points exactly on cell faces and exactly at distance radius (excluded: r < radius
+    # is strict): the skipped rows out of reach must keep every pair at a hair under radius
     g = np.stack(np.meshgrid(*[np.arange(6.0)] * dim, indexing="ij"), -1).reshape(-1, dim)
-    p = check(backend, g, 1.0)
+    p = check(backend, g, 1.0, cell_split=split)
     assert len(p) == 0
-    p = check(backend, g, 1.0 + 1e-9)
+    p = check(backend, g, 1.0 + 1e-9, cell_split=split)
     assert len(p) == 2 * dim * 5 * 6 ** (dim - 1)
-    check(backend, g * 0.5, 1.05)
+    check(backend, g * 0.5, 1.05, cell_split=split)
+    # diagonal neighbours at sqrt(2) and sqrt(3) spacing sit at the corner rows' reach
+    p = check(backend, g, np.sqrt(2.0) + 1e-9, cell_split=split)
+    assert len(p) == 2 * dim * 5 * 6 ** (dim - 1) + (4 * 5 * 5 if dim == 2 else 3 * 4 * 5 * 5 * 6)
 
 
 def test_empty_one_and_coincident(backend):
@@ -67,6 +74,8 @@ def test_empty_one_and_coincident(backend):
 
 
 def test_rejects_bad_input(backend):
+    with pytest.raises(ValueError, match="cell_split"):
+        find_pairs(backend.asarray(np.zeros((4, 2))), 1.0, backend, cell_split=0)
     with pytest.raises(ValueError, match="NaN"):
         find_pairs(backend.asarray(np.array([[0.0, np.nan], [1.0, 1.0]])), 1.0, backend)
     with pytest.raises(ValueError, match="shape"):
@@ -91,26 +100,28 @@ def test_within_is_a_subset(backend):
     radius=st.floats(0.05, 2.0),
     scale=st.floats(0.1, 10.0),
     seed=st.integers(0, 2**31 - 1),
+    split=st.integers(1, 3),
 )
-def test_hypothesis_matches_brute_force(n, dim, radius, scale, seed):
+def test_hypothesis_matches_brute_force(n, dim, radius, scale, seed, split):
     from mpscupy.backends import get_backend
 
     bk = get_backend("numpy")
     rng = np.random.default_rng(seed)
     x = rng.random((n, dim)) * scale
     x = np.round(x, 1)  # rounding creates coincident points and points on cell faces
-    check(bk, x, radius, max_candidates=64)
+    check(bk, x, radius, max_candidates=64, cell_split=split)
 
 
+@pytest.mark.parametrize("split", [1, 2])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_fast_path_equals_xp_version(backend, dim):
+def test_fast_path_equals_xp_version(backend, dim, split):
     # the backend's compiled path (k-d tree on numpy, a CUDA kernel on cupy) must give
     # the same pairs as the portable xp code; the CUDA kernel even in the same order
     rng = np.random.default_rng(11)
     g = np.stack(np.meshgrid(*[np.arange(12.0)] * dim, indexing="ij"), -1).reshape(-1, dim)
     x = backend.asarray(g + rng.uniform(-0.2, 0.2, g.shape))
-    a = find_pairs(x, 2.1, backend, method="auto")
-    b = find_pairs(x, 2.1, backend, method="xp")
+    a = find_pairs(x, 2.1, backend, method="auto", cell_split=split)
+    b = find_pairs(x, 2.1, backend, method="xp", cell_split=split)
     assert pair_set(backend, a) == pair_set(backend, b)
     np.testing.assert_array_equal(backend.to_host(a.indptr), backend.to_host(b.indptr))
     if backend.name == "cupy":

@@ -34,6 +34,9 @@ class Backend:
     is_gpu: bool = False
     #: fused pair kernels (see :mod:`mpscupy.backends.xp_kernels`); None: the plain xp code runs
     kernels: Any = None
+    #: cells of edge radius / cell_split in the cell-list search (neighbors.find_pairs): at 2 a
+    #: 3D search reads about half the candidates of 1 (measured: benchmarks/profile_neighbors.py)
+    cell_split: int = 2
 
     # -- transfers -----------------------------------------------------------------
     def asarray(self, a: Any, dtype: Any = None) -> Any:

@@ -539,3 +539,103 @@ KERNELS = (
     "mps_cg_direction",
     "mps_pressure_gradient",
 )
+
+#: the cell-list pair expansion of :func:`mpscupy.neighbors.find_pairs` (its own module: it is
+#: compiled on first use by any search, the physics kernels only by the fused step)
+PAIR_SOURCE = r"""
+/* First slot of skeys[0, n) whose key is >= v (upper = 0) or > v (upper = 1): searchsorted. */
+__device__ __forceinline__ long long key_bound(const long long* __restrict__ skeys, const long long n,
+                                               const long long v, const int upper) {
+    long long lo = 0, hi = n;
+    while (lo < hi) {
+        const long long mid = (lo + hi) >> 1;
+        const long long k = skeys[mid];
+        if (upper ? k <= v : k < v) lo = mid + 1; else hi = mid;
+    }
+    return lo;
+}
+
+extern "C" __global__ void cell_pairs(
+    const double* __restrict__ xs,      // positions sorted by cell key, (n, dim)
+    const int* __restrict__ order,      // sorted slot -> particle index
+    const long long* __restrict__ skeys,  // cell keys in slot order (ascending)
+    const long long s1, const long long s2,  // key strides of y and z
+    const int n, const int dim, const double rmax, const double rmax2,
+    const int split, const double h, const double lo_y, const double lo_z,  // cells of edge h = rmax / split
+    const int fill, const long long* __restrict__ offsets,  // fill = 0: counting pass
+    int* __restrict__ counts, int* __restrict__ out_i, int* __restrict__ out_j, double* __restrict__ out_r)
+{
+    /* One warp per particle, the warps in cell order (neighbouring warps read the same cells).
+       With cells of edge rmax / split, the (2 split + 1)^(d-1) rows of 2 split + 1 x-adjacent
+       cells are key ranges [k + shift - split, k + shift + split] (at most 32 rows: split <= 2
+       in 3D): lane c finds row c's start and end by binary search (the searchsorted calls of
+       the xp code), and leaves the row empty when no point of its cells can be within rmax of
+       the particle (smaller cells and these skipped corners are why split = 2 reads about half
+       the candidates of split = 1). The lanes then stride over each row's slots together, so
+       the reads of xs are coalesced, and a ballot keeps the accepted pairs in slot order: each
+       row comes out exactly as the xp expansion writes it (a skipped row has no pairs). */
+    const int lane = threadIdx.x & 31;
+    const long long slot = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5;
+    if (slot >= n) return;  // warp-uniform
+    const int p = order[slot];
+    const long long kp = skeys[slot];
+    const int m = 2 * split + 1;
+    const int nrows = dim == 3 ? m * m : m;
+    const double qx = xs[slot * dim], qy = xs[slot * dim + 1];
+    const double qz = dim == 3 ? xs[slot * dim + 2] : 0.0;
+    long long start = 0, end = 0;
+    if (lane < nrows) {
+        const int oy = (dim == 3 ? lane / m : lane) - split;
+        const int oz = dim == 3 ? lane % m - split : 0;
+        // the particle's cell (y, z) from its key, and its position in cell units, as binned
+        const long long cz = dim == 3 ? kp / s2 : 0;
+        const long long cy = (kp - cz * s2) / s1;
+        const double uy = (qy - lo_y) / h - (double)(cy - split);  // in [0, 1) up to rounding
+        const double uz = dim == 3 ? (qz - lo_z) / h - (double)(cz - split) : 0.0;
+        // gap in cell units between the particle and the row's cells, in y and in z
+        const double gy = oy > 0 ? oy - uy : (oy < 0 ? uy - (oy + 1) : 0.0);
+        const double gz = oz > 0 ? oz - uz : (oz < 0 ? uz - (oz + 1) : 0.0);
+        const double ay = gy > 0.0 ? gy : 0.0, az = gz > 0.0 ? gz : 0.0;
+        // skip only rows clearly out of reach (the margin covers the rounding of the binning)
+        if (ay * ay + az * az <= (double)(split * split) * (1.0 + 1e-6)) {
+            const long long shift = (long long)oy * s1 + (long long)oz * s2;
+            start = key_bound(skeys, n, kp + shift - split, 0);
+            end = key_bound(skeys, n, kp + shift + split, 1);
+        }
+    }
+    long long w = fill ? offsets[p] : 0;
+    int count = 0;
+    for (int c = 0; c < nrows; ++c) {
+        const long long s = __shfl_sync(0xffffffffu, start, c);
+        const long long e = __shfl_sync(0xffffffffu, end, c);
+        for (long long base = s; base < e; base += 32) {
+            const long long k = base + lane;
+            bool take = false;
+            int j = 0;
+            double r = 0.0;
+            if (k < e) {
+                const double dx = xs[k * dim] - qx, dy = xs[k * dim + 1] - qy;
+                double d2 = dx * dx + dy * dy;
+                if (dim == 3) { const double dz = xs[k * dim + 2] - qz; d2 += dz * dz; }
+                // rmax2 is a hair above rmax^2: only pairs that cannot pass skip the sqrt; the
+                // test itself is on the rounded distance, as in the xp code
+                if (d2 < rmax2) {
+                    j = order[k];
+                    r = sqrt(d2);
+                    take = r < rmax && j != p;
+                }
+            }
+            const unsigned int mask = __ballot_sync(0xffffffffu, take);
+            if (fill && take) {
+                const long long at = w + __popc(mask & ((1u << lane) - 1u));
+                out_i[at] = p;
+                out_j[at] = j;
+                out_r[at] = r;
+            }
+            w += __popc(mask);
+            count += __popc(mask);
+        }
+    }
+    if (!fill && lane == 0) counts[p] = count;
+}
+"""

@@ -10,87 +10,8 @@ import cupyx.scipy.sparse
 import cupyx.scipy.sparse.linalg
 
 from mpscupy.backends.base import Backend, BackendUnavailable
-from mpscupy.backends.cuda_source import KERNELS, SOURCE
+from mpscupy.backends.cuda_source import KERNELS, PAIR_SOURCE, SOURCE
 
-_PAIR_KERNELS = r"""
-/* First slot of skeys[0, n) whose key is >= v (upper = 0) or > v (upper = 1): searchsorted. */
-__device__ __forceinline__ long long key_bound(const long long* __restrict__ skeys, const long long n,
-                                               const long long v, const int upper) {
-    long long lo = 0, hi = n;
-    while (lo < hi) {
-        const long long mid = (lo + hi) >> 1;
-        const long long k = skeys[mid];
-        if (upper ? k <= v : k < v) lo = mid + 1; else hi = mid;
-    }
-    return lo;
-}
-
-extern "C" __global__ void cell_pairs(
-    const double* __restrict__ xs,      // positions sorted by cell key, (n, dim)
-    const int* __restrict__ order,      // sorted slot -> particle index
-    const long long* __restrict__ skeys,  // cell keys in slot order (ascending)
-    const long long s1, const long long s2,  // key strides of y and z
-    const int n, const int dim, const double rmax, const double rmax2,
-    const int fill, const long long* __restrict__ offsets,  // fill = 0: counting pass
-    int* __restrict__ counts, int* __restrict__ out_i, int* __restrict__ out_j, double* __restrict__ out_r)
-{
-    /* One warp per particle, the warps in cell order (neighbouring warps read the same cells).
-       The 3^(d-1) rows of three x-adjacent cells are key ranges [k + shift - 1, k + shift + 1]:
-       lanes 0..rows-1 find their starts and lanes rows..2 rows-1 their ends by binary search
-       (the searchsorted calls of the xp code). The lanes then stride over each row's slots
-       together, so the reads of xs are coalesced, and a ballot keeps the accepted pairs in slot
-       order: each row comes out exactly as the xp expansion writes it. */
-    const int lane = threadIdx.x & 31;
-    const long long slot = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5;
-    if (slot >= n) return;  // warp-uniform
-    const int p = order[slot];
-    const long long kp = skeys[slot];
-    const int nrows = dim == 3 ? 9 : 3;
-    long long bound = 0;
-    if (lane < 2 * nrows) {
-        const int c = lane < nrows ? lane : lane - nrows;
-        const long long shift = dim == 3 ? (c / 3 - 1) * s1 + (c % 3 - 1) * s2 : (c - 1) * s1;
-        bound = lane < nrows ? key_bound(skeys, n, kp + shift - 1, 0)
-                             : key_bound(skeys, n, kp + shift + 1, 1);
-    }
-    const double qx = xs[slot * dim], qy = xs[slot * dim + 1];
-    const double qz = dim == 3 ? xs[slot * dim + 2] : 0.0;
-    long long w = fill ? offsets[p] : 0;
-    int count = 0;
-    for (int c = 0; c < nrows; ++c) {
-        const long long s = __shfl_sync(0xffffffffu, bound, c);
-        const long long e = __shfl_sync(0xffffffffu, bound, nrows + c);
-        for (long long base = s; base < e; base += 32) {
-            const long long k = base + lane;
-            bool take = false;
-            int j = 0;
-            double r = 0.0;
-            if (k < e) {
-                const double dx = xs[k * dim] - qx, dy = xs[k * dim + 1] - qy;
-                double d2 = dx * dx + dy * dy;
-                if (dim == 3) { const double dz = xs[k * dim + 2] - qz; d2 += dz * dz; }
-                // rmax2 is a hair above rmax^2: only pairs that cannot pass skip the sqrt; the
-                // test itself is on the rounded distance, as in the xp code
-                if (d2 < rmax2) {
-                    j = order[k];
-                    r = sqrt(d2);
-                    take = r < rmax && j != p;
-                }
-            }
-            const unsigned int mask = __ballot_sync(0xffffffffu, take);
-            if (fill && take) {
-                const long long at = w + __popc(mask & ((1u << lane) - 1u));
-                out_i[at] = p;
-                out_j[at] = j;
-                out_r[at] = r;
-            }
-            w += __popc(mask);
-            count += __popc(mask);
-        }
-    }
-    if (!fill && lane == 0) counts[p] = count;
-}
-"""
 _module = None
 
 
@@ -98,7 +19,7 @@ def _pair_kernel():
     global _module
     if _module is None:
         # no FMA contraction, so distances round exactly as the xp code's separate kernels do
-        _module = cp.RawModule(code=_PAIR_KERNELS, options=("--fmad=false",))
+        _module = cp.RawModule(code=PAIR_SOURCE, options=("--fmad=false",))
     return _module.get_function("cell_pairs")
 
 
@@ -485,17 +406,25 @@ class CupyBackend(Backend):
         return m
 
     def cell_pairs(
-        self, x: Any, order: Any, sorted_keys: Any, strides: list[int], radius: float
+        self,
+        x: Any,
+        order: Any,
+        sorted_keys: Any,
+        strides: list[int],
+        radius: float,
+        split: int,
+        lo: Any,
     ) -> tuple[Any, Any, Any, Any]:
         """The candidate expansion and distance filter of the cell-list search, in two kernel passes.
 
         One warp per particle in cell order (``order``, ``sorted_keys`` from the xp code's
         argsort): count the neighbours, exclusive-scan the counts into the CSR row pointer,
         then write i, j and r. Rows come out sorted by i and, within a row, in cell order: the
-        same pairs in the same order as the chunked xp expansion, without its (n, 3^(d-1))
-        start/end tables or any O(candidates) temporaries.
+        same pairs in the same order as the chunked xp expansion at the same ``split`` (cells of
+        edge radius / split, binned from the origin ``lo``), without its (n, rows) start/end
+        tables or any O(candidates) temporaries.
         """
-        args, offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius)
+        args, offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius, split, lo)
         launch(0, offsets, counts, None)
         cp.cumsum(counts, out=offsets[1:])
         m = int(offsets[-1].get())
@@ -509,7 +438,9 @@ class CupyBackend(Backend):
             launch(1, offsets, counts, out)
         return out[0][:m], out[1][:m], out[2][:m], offsets
 
-    def _pair_launch(self, x: Any, order: Any, sorted_keys: Any, strides: list[int], radius: float):
+    def _pair_launch(
+        self, x: Any, order: Any, sorted_keys: Any, strides: list[int], radius: float, split: int, lo: Any
+    ):
         """Arguments of the two ``cell_pairs`` passes and a launcher (shared with the profile)."""
         n, dim = int(x.shape[0]), int(x.shape[1])
         xs = cp.ascontiguousarray(cp.asarray(x, dtype=cp.float64)[order])
@@ -528,6 +459,9 @@ class CupyBackend(Backend):
         dummy_i, dummy_r = cp.zeros(1, dtype=cp.int32), cp.zeros(1, dtype=cp.float64)
         args = (xs, order32, skeys, cp.int64(s1), cp.int64(s2), cp.int32(n), cp.int32(dim))
         args += (cp.float64(rmax), cp.float64(rmax2))
+        # the binning's cell edge and origin, for the kernel's test of rows out of reach
+        lo_h = [float(v) for v in lo] + [0.0]
+        args += (cp.int32(split), cp.float64(rmax / split), cp.float64(lo_h[1]), cp.float64(lo_h[2]))
 
         def launch(fill: int, offsets: Any, counts: Any, out: Any) -> None:
             oi, oj, orr = out if out is not None else (dummy_i, dummy_i, dummy_r)
@@ -536,7 +470,15 @@ class CupyBackend(Backend):
         return args, offsets, counts, launch
 
     def cell_pairs_profile(
-        self, x: Any, order: Any, sorted_keys: Any, strides: list[int], radius: float, repeat: int = 5
+        self,
+        x: Any,
+        order: Any,
+        sorted_keys: Any,
+        strides: list[int],
+        radius: float,
+        split: int,
+        lo: Any,
+        repeat: int = 5,
     ) -> dict[str, float]:
         """Median milliseconds of the pieces of :meth:`cell_pairs` (benchmarks/profile_neighbors.py)."""
         import statistics
@@ -553,8 +495,9 @@ class CupyBackend(Backend):
                 t.append((time.perf_counter() - t0) * 1e3)
             return statistics.median(t)
 
-        _, offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius)
-        out = {"setup (gather, casts)": ms(lambda: self._pair_launch(x, order, sorted_keys, strides, radius))}
+        setup = (x, order, sorted_keys, strides, radius, split, lo)
+        _, offsets, counts, launch = self._pair_launch(*setup)
+        out = {"setup (gather, casts)": ms(lambda: self._pair_launch(*setup))}
         out["count pass"] = ms(lambda: launch(0, offsets, counts, None))
         out["scan + host sync"] = ms(lambda: (cp.cumsum(counts, out=offsets[1:]), int(offsets[-1].get())))
         m = int(offsets[-1].get())
