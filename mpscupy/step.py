@@ -135,8 +135,9 @@ class MPSMethod:
         with timed(timings, "neighbors"):
             pairs = find_pairs(x, self.re_max + self.skin, bk)
             f0 = int(bk.to_host(pairs.indptr[nb]))  # fluid rows are the tail of the pair list
-            # (a copy of the pair-sized row index only where there are boundary rows to skip)
-            fi = pairs.i[f0:] - nb if nb else pairs.i[f0:]
+            # (a copy of the pair-sized row index only where there are boundary rows to skip,
+            # and only for stages without a kernel: the fused ones read the CSR rows)
+            fi = None if kern is not None else (pairs.i[f0:] - nb if nb else pairs.i[f0:])
             fj = pairs.j[f0:]
             # displacements are built only if a stage without a kernel asks for them
             fdx = None if kern is not None else x[fj] - x[fl][fi]
@@ -186,7 +187,7 @@ class MPSMethod:
                 # only pairs within reach at r^n (plus the skin) can be within reach at r*
                 reach = max(s.reach for s in self.corrections) + self.skin
                 near = xp.nonzero(pairs.r[f0:] < reach)[0]
-                ci, cj = fi[near], fj[near]
+                ci, cj = ctx.i[near], fj[near]
                 dx_s = x_star[cj] - x_star[fl][ci]
                 cctx = StageContext(
                     bk, x_star, u_star, ci, cj, dx_s, _norm(xp, dx_s), st.n_fluid, fl, d, l0, dt, time

@@ -17,7 +17,8 @@ class StageContext:
     particles (boundary particles have u = 0); ``fluid`` slices them.
 
     ``dx`` may be passed as None: it is then computed on first use, so that a step
-    whose stages all run fused kernels never builds the pair-sized displacements.
+    whose stages all run fused kernels never builds the pair-sized displacements;
+    ``i`` likewise (from ``pairs``: the fluid rows' i less the fluid offset).
     ``pairs`` (the whole :class:`~mpscupy.neighbors.Pairs`, CSR over all particles) and
     ``kernels`` (the backend's fused kernels, or None) let a stage take its fast path.
     """
@@ -25,7 +26,7 @@ class StageContext:
     backend: Backend
     x: Any
     u: Any
-    i: Any
+    _i: Any
     j: Any
     _dx: Any
     r: Any
@@ -37,6 +38,15 @@ class StageContext:
     time: float
     pairs: Any = None
     kernels: Any = None
+
+    @property
+    def i(self) -> Any:
+        """Fluid-local row index of every pair (derived from ``pairs`` once, on first use)."""
+        if self._i is None:
+            nb = self.fluid.start
+            f0 = int(self.backend.to_host(self.pairs.indptr[nb]))
+            self._i = self.pairs.i[f0:] - nb if nb else self.pairs.i[f0:]
+        return self._i
 
     @property
     def dx(self) -> Any:
