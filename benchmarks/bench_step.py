@@ -53,9 +53,14 @@ def parse_case(text: str) -> tuple[str, dict[str, str]]:
     return name, params
 
 
-def bench(case_text: str, backend: str, solver: str, steps: int, warmup: int) -> dict:
+def bench(
+    case_text: str, backend: str, solver: str, steps: int, warmup: int, sync_stages: bool = False
+) -> dict:
     name, params = parse_case(case_text)
     bk = get_backend(backend)
+    if hasattr(bk, "sync_timing"):
+        # stages timed by synchronising around each (as before session 6) or by device events
+        bk.sync_timing = sync_stages
     sim = Simulation(make_case(name, params), backend=bk, solver=solver, timing=True)
     for _ in range(warmup):
         sim.step()
@@ -107,6 +112,11 @@ def main() -> None:
     ap.add_argument("--results-md", default="benchmarks/RESULTS.md")
     ap.add_argument("--title", default="Seconds per step by stage")
     ap.add_argument("--label", default="", help="appended to the version column (which code ran)")
+    ap.add_argument(
+        "--sync-stages",
+        action="store_true",
+        help="time stages by synchronising around each (the backend default on cupy: device events)",
+    )
     args = ap.parse_args()
     # a device command stopped by `timeout` (SIGTERM) still writes the table of what it measured
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
@@ -136,12 +146,13 @@ def measure(args: argparse.Namespace, rows: list[dict]) -> None:
                 if backend == "numpy" and args.numpy_steps:
                     steps, warmup = args.numpy_steps, 1
                 try:
-                    row = bench(case, backend, solver, steps, warmup)
+                    row = bench(case, backend, solver, steps, warmup, args.sync_stages)
                 except Exception as exc:
                     print(f"{case} {backend} {solver}: failed: {type(exc).__name__}: {exc}")
                     continue
-                if args.label:
-                    row["version"] = f"{row['version']} ({args.label})"
+                if args.label or args.sync_stages:
+                    tag = ", ".join(t for t in (args.label, "sync-stages" if args.sync_stages else "") if t)
+                    row["version"] = f"{row['version']} ({tag})"
                 rows.append(row)
                 append_csv(args.out, [row], FIELDS)
                 print(

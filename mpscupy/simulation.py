@@ -113,6 +113,8 @@ class Simulation:
         self.last_report = report
         with timed(outside, "scene"):
             self.case.scene.after_step(self)
+        if self.method.timing:
+            bk.settle_timings()
         for k, v in outside.items():
             report.timings[k] = report.timings.get(k, 0.0) + v
         row = {

@@ -237,6 +237,8 @@ class MPSMethod:
                 rf[k_min] if rf.shape[0] else xp.inf,
                 st.id[fl][jf[k_min]] if rf.shape[0] else -1,
             )
+        if self.timing:
+            bk.settle_timings()
         return StepReport(
             dt=dt,
             dt_limit=dt_limit,

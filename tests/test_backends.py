@@ -60,3 +60,34 @@ def test_no_module_outside_backends_imports_cupy():
         if "backends" not in p.parts and pat.search(p.read_text(encoding="utf-8"))
     ]
     assert offenders == []
+
+
+@pytest.mark.parametrize("sync", [False, True])
+def test_stage_timings_account_for_the_step(backend, sync):
+    # every stage is timed, and the stages add up to no more than the step's wall time, whether
+    # the backend synchronises around each stage or reads device events after the step
+    import time
+
+    from mpscupy import Simulation, make_case
+
+    if sync and not hasattr(type(backend), "sync_timing"):
+        pytest.skip("the backend times stages by the wall clock only")
+    old = getattr(backend, "sync_timing", None)
+    if old is not None:
+        backend.sync_timing = sync
+    try:
+        sim = Simulation(make_case("dam-break", dim=2, l0=0.146 / 10), backend=backend)
+        sim.step()
+        backend.synchronize()
+        t0 = time.perf_counter()
+        rep = sim.step()
+        backend.synchronize()
+        wall = time.perf_counter() - t0
+    finally:
+        if old is not None:
+            backend.sync_timing = old
+    for stage in ("neighbors", "explicit", "density", "assembly", "solve", "correction", "scene", "guard"):
+        assert rep.timings.get(stage, 0.0) > 0.0, stage
+    # solve_transfer is a part of solve (the solver's own host transfers), not a stage
+    total = sum(v for k, v in rep.timings.items() if k != "solve_transfer")
+    assert 0.5 * wall <= total <= wall * 1.02

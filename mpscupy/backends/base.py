@@ -103,6 +103,10 @@ class Backend:
             self.synchronize()
             sink[key] = sink.get(key, 0.0) + time.perf_counter() - t0
 
+    def settle_timings(self) -> None:
+        """Write into their sinks the stage times that :meth:`timed` left pending (a backend that
+        times with device events); the wall-clock version here has none."""
+
     def memory_info(self) -> dict[str, float]:
         """Bytes in use on the device (empty on the CPU)."""
         return {}

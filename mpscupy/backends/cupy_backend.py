@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import cupy as cp
@@ -376,6 +378,7 @@ class CupyBackend(Backend):
         except Exception:
             self.csgraph = None
         self.kernels = CudaKernels()
+        self._pending: list[tuple[dict, str, Any, Any]] = []
         props = cp.cuda.runtime.getDeviceProperties(cp.cuda.Device().id)
         name = props["name"]
         self.device_name = name.decode() if isinstance(name, bytes) else str(name)
@@ -387,6 +390,39 @@ class CupyBackend(Backend):
 
     def synchronize(self) -> None:
         cp.cuda.get_current_stream().synchronize()
+
+    #: True: time stages by synchronising around them (the base class's wall clock); False:
+    #: by CUDA events on the stream, read once the step has ended (``settle_timings``), so
+    #: that timing a stage does not stop the host from queueing the next one
+    sync_timing: bool = False
+
+    @contextmanager
+    def timed(self, sink: dict[str, float], key: str) -> Iterator[None]:
+        """Accumulate the block's span on the GPU's stream into ``sink[key]`` (see ``sync_timing``).
+
+        The span runs from an event recorded before the block's first kernel to one after its
+        last: the stage's own GPU work plus any time the GPU waited for the host inside it, so
+        the stages still add up to the step's wall time less what lies between them.
+        """
+        if self.sync_timing:
+            with super().timed(sink, key):
+                yield
+            return
+        start = cp.cuda.Event()
+        start.record()
+        try:
+            yield
+        finally:
+            end = cp.cuda.Event()
+            end.record()
+            self._pending.append((sink, key, start, end))
+
+    def settle_timings(self) -> None:
+        pending, self._pending = self._pending, []
+        if pending:
+            pending[-1][3].synchronize()  # events complete in stream order
+        for sink, key, start, end in pending:
+            sink[key] = sink.get(key, 0.0) + cp.cuda.get_elapsed_time(start, end) * 1e-3
 
     def scatter_add(self, out: Any, index: Any, values: Any) -> None:
         cupyx.scatter_add(out, index, values)
