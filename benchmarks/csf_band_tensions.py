@@ -20,7 +20,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mpscupy.backends import get_backend  # noqa: E402
-from mpscupy.neighbors import find_pairs  # noqa: E402
 from mpscupy.physics.base import StageContext  # noqa: E402
 from mpscupy.physics.csf import ContinuumSurfaceForce, band_tensions  # noqa: E402
 from mpscupy.scenes import make_case  # noqa: E402
@@ -34,12 +33,9 @@ def pair_forces(x: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray, np.nda
     (``ContinuumSurfaceForce.stress_pairs``, the terms the stage sums)."""
     p = make_case("droplet", dim=dim, R=1e-3, l0=L0, surface_tension_model="csf", csf_form="stress").params
     st = ContinuumSurfaceForce({**p, "sigma": 1.0, "rho": 1.0})
-    pr = find_pairs(x, st.re, BK)
-    dx, r = pr.update(x)
-    n = len(x)
-    ctx = StageContext(BK, x, np.zeros_like(x), pr.i, pr.j, dx, r, n, slice(0, n), dim, L0, 1e-6, 0.0)
+    ctx = StageContext.at_rest(BK, x, st.re, L0)
     pair, coef = st.stress_pairs(ctx)
-    return pr.i, pr.j, coef * pair
+    return ctx.i, ctx.j, coef * pair
 
 
 def measure(x: np.ndarray, dim: int) -> tuple[float, float]:

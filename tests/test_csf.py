@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from mpscupy.neighbors import find_pairs
 from mpscupy.physics import build_stages
 from mpscupy.physics.base import StageContext
 from mpscupy.physics.csf import ContinuumSurfaceForce, band_tensions
@@ -14,13 +13,7 @@ from mpscupy.scenes import make_case
 def csf(bk, x, dim=2, R=1e-3, l0=1e-4, **kw):
     p = make_case("droplet", dim=dim, R=R, l0=l0, surface_tension_model="csf", **kw).params
     st = ContinuumSurfaceForce(p)
-    xd = bk.asarray(x)
-    pr = find_pairs(xd, st.re, bk)
-    dx, r = pr.update(xd)
-    n = len(x)
-    ctx = StageContext(
-        bk, xd, bk.xp.zeros_like(xd), pr.i, pr.j, dx, r, n, slice(0, n), dim, p["l0"], 1e-6, 0.0
-    )
+    ctx = StageContext.at_rest(bk, x, st.re, p["l0"])
     kappa, g, has = (bk.to_host(v) for v in st.curvature(ctx))
     return kappa, g, has, bk.to_host(st.acceleration(ctx)), p
 

@@ -39,6 +39,19 @@ class StageContext:
     pairs: Any = None
     kernels: Any = None
 
+    @classmethod
+    def at_rest(cls, backend: Backend, x: Any, radius: float, l0: float) -> StageContext:
+        """The context of particles x (all fluid, at rest) with every pair closer than radius:
+        what a stage sees of a particle set outside a run (diagnostics, tests)."""
+        from mpscupy.neighbors import find_pairs
+
+        xd = backend.asarray(x)
+        pr = find_pairs(xd, radius, backend)
+        dx, r = pr.update(xd)
+        n, dim = int(xd.shape[0]), int(xd.shape[1])
+        zero = backend.xp.zeros_like(xd)
+        return cls(backend, xd, zero, pr.i, pr.j, dx, r, n, slice(0, n), dim, l0, 1e-6, 0.0, pairs=pr)
+
     @property
     def i(self) -> Any:
         """Fluid-local row index of every pair (derived from ``pairs`` once, on first use)."""

@@ -205,13 +205,11 @@ def csf_stress_balance(x: np.ndarray, p: dict) -> tuple[float, float]:
     bk = get_backend("numpy")
     l0, R, d = p["l0"], p["R"], p["dim"]
     st = ContinuumSurfaceForce(p)
-    pr = find_pairs(x, st.re, bk)
-    dx, r = pr.update(x)
-    n = len(x)
-    ctx = StageContext(bk, x, np.zeros_like(x), pr.i, pr.j, dx, r, n, slice(0, n), d, l0, 1e-6, 0.0)
+    ctx = StageContext.at_rest(bk, x, st.re, l0)
     pair, coef = st.stress_pairs(ctx)
+    n = len(x)
     S = np.zeros((n, d, d))
-    np.add.at(S, pr.i, 0.5 * p["rho"] * coef * pair[:, :, None] * dx[:, None, :])
+    np.add.at(S, ctx.i, 0.5 * p["rho"] * coef * pair[:, :, None] * ctx.dx[:, None, :])
     rv = x - x.mean(axis=0)
     rad = np.linalg.norm(rv, axis=1)
     nr = rv / np.maximum(rad, 1e-30)[:, None]
