@@ -83,6 +83,7 @@ def main() -> None:
         "min/max + host",
         _median_ms(bk, lambda: (bk.to_host(x.min(axis=0)), bk.to_host(x.max(axis=0))), args.repeat),
     )
+    record("bounds (row blocks) + host", _median_ms(bk, lambda: bk.bounds(x), args.repeat))
     lo = x.min(axis=0)
     hi_h, lo_h = bk.to_host(x.max(axis=0)), bk.to_host(lo)
     for split in (1, 2):
@@ -111,7 +112,15 @@ def main() -> None:
         sk = key[order]
         prof = getattr(bk, "cell_pairs_profile", None)
         if prof is not None:
-            for piece, ms in prof(x, order, sk, strides, radius, split, lo_h, args.repeat).items():
+            from mpscupy.neighbors import _cell_table
+
+            table = _cell_table(bk, sk, dims, n)
+            print(f"  cells {int(np.prod(dims)):,} ({'tabulated' if table is not None else 'searched'})")
+            record(
+                f"  cell table {tag}",
+                _median_ms(bk, lambda sk=sk, d=dims: _cell_table(bk, sk, d, n), args.repeat),
+            )
+            for piece, ms in prof(x, order, sk, strides, radius, split, lo_h, table, args.repeat).items():
                 record(f"  {piece} {tag}", ms)
     for r_l0 in (2.1, 3.1, 3.6, 4.1):
         record(

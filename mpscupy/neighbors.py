@@ -72,6 +72,18 @@ def _indptr(backend: Backend, i: Any, n: int) -> Any:
     return indptr
 
 
+def _cell_table(backend: Backend, sorted_keys: Any, dims: list[int], n: int) -> Any:
+    """First sorted slot of every cell key (int32, n_cells + 1), or None for a grid too large to
+    tabulate (over 32 cells a particle beyond 4M cells), where the rows' bounds are searched."""
+    n_cells = int(np.prod(np.asarray(dims, dtype=np.float64)))
+    if n_cells > 32 * n + (1 << 22):
+        return None
+    xp = backend.xp
+    table = xp.zeros(n_cells + 1, dtype=xp.int32)
+    table[1:] = xp.cumsum(xp.bincount(sorted_keys, minlength=n_cells))
+    return table
+
+
 def _empty(backend: Backend, n: int, radius: float, dtype: Any) -> Pairs:
     xp = backend.xp
     e = xp.zeros(0, dtype=xp.int32)
@@ -125,15 +137,14 @@ def find_pairs(
         return Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk)
     budget = int(max_candidates or DEFAULT_MAX_CANDIDATES.get(bk.name, 1 << 22))
 
-    lo = x.min(axis=0)
-    hi = x.max(axis=0)
-    lo_h, hi_h = bk.to_host(lo), bk.to_host(hi)
+    lo_h, hi_h = bk.bounds(x)
     if not (np.all(np.isfinite(lo_h)) and np.all(np.isfinite(hi_h))):
         raise ValueError("positions contain NaN or inf")
     # split empty cells of padding on each side keep every neighbour key in range
     dims = (np.floor((hi_h - lo_h) / h).astype(np.int64) + 1 + 2 * split).tolist()
     if float(np.prod(np.asarray(dims, dtype=np.float64))) >= 2.0**62:
         raise ValueError("domain too large for the cell grid at this radius")
+    lo = bk.asarray(lo_h)
     cell = (xp.floor((x - lo) / h)).astype(xp.int64) + split
     strides = [1]
     for k in range(1, dim):
@@ -143,11 +154,12 @@ def find_pairs(
         key += cell[:, k] * strides[k]
     order = xp.argsort(key, kind="stable") if bk.name == "numpy" else xp.argsort(key)
     sorted_keys = key[order]
+    table = _cell_table(bk, sorted_keys, dims, n)
     cell_pairs = getattr(bk, "cell_pairs", None) if method == "auto" else None
     if cell_pairs is not None and (2 * split + 1) ** (dim - 1) <= 32:
         # compiled expansion (a warp per particle, a lane per row, count then fill); the same
         # pairs in the same order as the chunked xp code below, which the tests check
-        i, j, r, indptr = cell_pairs(x, order, sorted_keys, strides, float(radius), split, lo_h)
+        i, j, r, indptr = cell_pairs(x, order, sorted_keys, strides, float(radius), split, lo_h, table)
         return Pairs(i, j, r, indptr, n, radius, bk)
 
     # One row of 2 split + 1 x-adjacent cells per (dy, dz) offset: keys [k - split, k + split].
@@ -160,8 +172,12 @@ def find_pairs(
     frac = [(x[:, k] - lo[k]) / h - (cell[:, k] - split) for k in range(1, dim)]
     for c, off in enumerate(rows):
         shift = sum(o * s for o, s in zip(off, strides[1:]))
-        starts[:, c] = xp.searchsorted(sorted_keys, key + (shift - split), side="left")
-        ends[:, c] = xp.searchsorted(sorted_keys, key + (shift + split), side="right")
+        if table is not None:
+            starts[:, c] = table[key + (shift - split)]
+            ends[:, c] = table[key + (shift + split + 1)]
+        else:
+            starts[:, c] = xp.searchsorted(sorted_keys, key + (shift - split), side="left")
+            ends[:, c] = xp.searchsorted(sorted_keys, key + (shift + split), side="right")
         gap2 = None
         for o, u in zip(off, frac):
             if o:

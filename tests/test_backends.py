@@ -91,3 +91,12 @@ def test_stage_timings_account_for_the_step(backend, sync):
     # solve_transfer is a part of solve (the solver's own host transfers), not a stage
     total = sum(v for k, v in rep.timings.items() if k != "solve_transfer")
     assert 0.5 * wall <= total <= wall * 1.02
+
+
+@pytest.mark.parametrize("n", [7, 4096, 5000, 123457])
+def test_bounds_are_the_per_axis_extremes(backend, n):
+    rng = np.random.default_rng(n)
+    x = rng.standard_normal((n, 3)) * [1.0, 10.0, 100.0]
+    lo, hi = backend.bounds(backend.asarray(x))
+    np.testing.assert_array_equal(lo, x.min(axis=0))
+    np.testing.assert_array_equal(hi, x.max(axis=0))

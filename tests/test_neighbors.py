@@ -63,6 +63,19 @@ def test_lattice_and_cell_boundaries(backend, dim, split):
     assert len(p) == 2 * dim * 5 * 6 ** (dim - 1) + (4 * 5 * 5 if dim == 2 else 3 * 4 * 5 * 5 * 6)
 
 
+@pytest.mark.parametrize("split", [1, 2])
+def test_sparse_domain_searches_the_rows(backend, split):
+    # two clusters 1e4 radii apart: a grid of about 1e12 cells is not tabulated, so the rows'
+    # bounds come from the binary searches (the tabulated grid is what the other tests use)
+    from mpscupy.neighbors import _cell_table
+
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.random((150, 3)), 1e3 + rng.random((150, 3))])
+    dims = [int(1e4 * split) + 3] * 3
+    assert _cell_table(backend, backend.xp.zeros(300, dtype=backend.xp.int64), dims, 300) is None
+    check(backend, x, 0.1, cell_split=split)
+
+
 def test_empty_one_and_coincident(backend):
     for n in (0, 1):
         p = find_pairs(backend.asarray(np.zeros((n, 3))), 1.0, backend)

@@ -86,6 +86,25 @@ class Backend:
         m.sum_duplicates()
         return m
 
+    def bounds(self, x: Any) -> tuple[Any, Any]:
+        """Per-axis minimum and maximum of an (N, d) array, as host arrays (one transfer).
+
+        A reduction along axis 0 of an (N, 3) array gets one block per output on the GPU (3
+        blocks: 0.9 ms at 547k particles on an H100); reducing 1024 row blocks first keeps the
+        device busy, and costs nothing on the CPU.
+        """
+        xp = self.xp
+        n, rows = int(x.shape[0]), 1024
+        if n >= 4 * rows:
+            m = (n // rows) * rows
+            head = x[:m].reshape(rows, m // rows, x.shape[1])
+            lo = xp.concatenate([head.min(axis=1), x[m:]]).min(axis=0)
+            hi = xp.concatenate([head.max(axis=1), x[m:]]).max(axis=0)
+        else:
+            lo, hi = x.min(axis=0), x.max(axis=0)
+        both = self.to_host(xp.stack([lo, hi]))
+        return both[0], both[1]
+
     # -- timing --------------------------------------------------------------------
     @contextmanager
     def timed(self, sink: dict[str, float], key: str) -> Iterator[None]:

@@ -562,18 +562,21 @@ extern "C" __global__ void cell_pairs(
     const long long s1, const long long s2,  // key strides of y and z
     const int n, const int dim, const double rmax, const double rmax2,
     const int split, const double h, const double lo_y, const double lo_z,  // cells of edge h = rmax / split
+    const int* __restrict__ table, const int use_table,  // first slot of each cell key (n_cells + 1)
     const int fill, const long long* __restrict__ offsets,  // fill = 0: counting pass
     int* __restrict__ counts, int* __restrict__ out_i, int* __restrict__ out_j, double* __restrict__ out_r)
 {
     /* One warp per particle, the warps in cell order (neighbouring warps read the same cells).
        With cells of edge rmax / split, the (2 split + 1)^(d-1) rows of 2 split + 1 x-adjacent
        cells are key ranges [k + shift - split, k + shift + split] (at most 32 rows: split <= 2
-       in 3D): lane c finds row c's start and end by binary search (the searchsorted calls of
-       the xp code), and leaves the row empty when no point of its cells can be within rmax of
-       the particle (smaller cells and these skipped corners are why split = 2 reads about half
-       the candidates of split = 1). The lanes then stride over each row's slots together, so
-       the reads of xs are coalesced, and a ballot keeps the accepted pairs in slot order: each
-       row comes out exactly as the xp expansion writes it (a skipped row has no pairs). */
+       in 3D): lane c reads row c's start and end from the cell table (first slot of every key,
+       where the grid is small enough to tabulate) or finds them by binary search (the
+       searchsorted calls of the xp code), and leaves the row empty when no point of its cells
+       can be within rmax of the particle (smaller cells and these skipped corners are why
+       split = 2 reads about half the candidates of split = 1). The lanes then stride over each
+       row's slots together, so the reads of xs are coalesced, and a ballot keeps the accepted
+       pairs in slot order: each row comes out exactly as the xp expansion writes it (a skipped
+       row has no pairs). */
     const int lane = threadIdx.x & 31;
     const long long slot = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5;
     if (slot >= n) return;  // warp-uniform
@@ -599,8 +602,15 @@ extern "C" __global__ void cell_pairs(
         // skip only rows clearly out of reach (the margin covers the rounding of the binning)
         if (ay * ay + az * az <= (double)(split * split) * (1.0 + 1e-6)) {
             const long long shift = (long long)oy * s1 + (long long)oz * s2;
-            start = key_bound(skeys, n, kp + shift - split, 0);
-            end = key_bound(skeys, n, kp + shift + split, 1);
+            if (use_table) {
+                // two loads instead of two dependent chains of about 20 (the search's cost was
+                // the same at 2.1 and 3.6 l0: latency, not candidates)
+                start = table[kp + shift - split];
+                end = table[kp + shift + split + 1];
+            } else {
+                start = key_bound(skeys, n, kp + shift - split, 0);
+                end = key_bound(skeys, n, kp + shift + split, 1);
+            }
         }
     }
     long long w = fill ? offsets[p] : 0;

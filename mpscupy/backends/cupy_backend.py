@@ -450,6 +450,7 @@ class CupyBackend(Backend):
         radius: float,
         split: int,
         lo: Any,
+        table: Any = None,
     ) -> tuple[Any, Any, Any, Any]:
         """The candidate expansion and distance filter of the cell-list search, in two kernel passes.
 
@@ -458,9 +459,12 @@ class CupyBackend(Backend):
         then write i, j and r. Rows come out sorted by i and, within a row, in cell order: the
         same pairs in the same order as the chunked xp expansion at the same ``split`` (cells of
         edge radius / split, binned from the origin ``lo``), without its (n, rows) start/end
-        tables or any O(candidates) temporaries.
+        tables or any O(candidates) temporaries. ``table`` (int32, n_cells + 1: the first slot of
+        every cell key) replaces the binary searches for the rows' bounds where given.
         """
-        args, offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius, split, lo)
+        args, offsets, counts, launch = self._pair_launch(
+            x, order, sorted_keys, strides, radius, split, lo, table
+        )
         launch(0, offsets, counts, None)
         cp.cumsum(counts, out=offsets[1:])
         m = int(offsets[-1].get())
@@ -475,7 +479,15 @@ class CupyBackend(Backend):
         return out[0][:m], out[1][:m], out[2][:m], offsets
 
     def _pair_launch(
-        self, x: Any, order: Any, sorted_keys: Any, strides: list[int], radius: float, split: int, lo: Any
+        self,
+        x: Any,
+        order: Any,
+        sorted_keys: Any,
+        strides: list[int],
+        radius: float,
+        split: int,
+        lo: Any,
+        table: Any = None,
     ):
         """Arguments of the two ``cell_pairs`` passes and a launcher (shared with the profile)."""
         n, dim = int(x.shape[0]), int(x.shape[1])
@@ -498,6 +510,8 @@ class CupyBackend(Backend):
         # the binning's cell edge and origin, for the kernel's test of rows out of reach
         lo_h = [float(v) for v in lo] + [0.0]
         args += (cp.int32(split), cp.float64(rmax / split), cp.float64(lo_h[1]), cp.float64(lo_h[2]))
+        tab = cp.zeros(1, dtype=cp.int32) if table is None else cp.ascontiguousarray(table, dtype=cp.int32)
+        args += (tab, cp.int32(table is not None))
 
         def launch(fill: int, offsets: Any, counts: Any, out: Any) -> None:
             oi, oj, orr = out if out is not None else (dummy_i, dummy_i, dummy_r)
@@ -514,6 +528,7 @@ class CupyBackend(Backend):
         radius: float,
         split: int,
         lo: Any,
+        table: Any = None,
         repeat: int = 5,
     ) -> dict[str, float]:
         """Median milliseconds of the pieces of :meth:`cell_pairs` (benchmarks/profile_neighbors.py)."""
@@ -531,7 +546,7 @@ class CupyBackend(Backend):
                 t.append((time.perf_counter() - t0) * 1e3)
             return statistics.median(t)
 
-        setup = (x, order, sorted_keys, strides, radius, split, lo)
+        setup = (x, order, sorted_keys, strides, radius, split, lo, table)
         _, offsets, counts, launch = self._pair_launch(*setup)
         out = {"setup (gather, casts)": ms(lambda: self._pair_launch(*setup))}
         out["count pass"] = ms(lambda: launch(0, offsets, counts, None))
