@@ -21,6 +21,7 @@ import pytest
 distributed = pytest.importorskip("distributed")
 import dask  # noqa: E402  (installed with distributed)
 
+from mpscupy import make_case  # noqa: E402
 from mpscupy.errors import InputError  # noqa: E402
 from mpscupy.io import list_snapshots, read_run_info  # noqa: E402
 from mpscupy.sweep import (  # noqa: E402
@@ -193,6 +194,11 @@ def test_two_case_sweep_then_rerun_skips(tmp_path):
     pngs = make_figures.make_figures(out / SWEEP_NC)
     assert [p.name[:5] for p in pngs] == ["fig07", "fig08", "fig09", "fig11", "fig12", "fig13"]
     assert all(p.parent == out and p.stat().st_size > 0 for p in pngs)
+    # two sweeps (two resolutions) draw side by side, each series named by its d/l0
+    both = make_figures.make_figures([out / SWEEP_NC, out], out / "both")
+    assert [p.name for p in both] == [p.name for p in pngs] and all(p.stat().st_size > 0 for p in both)
+    d = make_case("impinging-jets", **BASE).params["d"]
+    assert make_figures.resolution_label(ds) == f"d/l0 = {d / float(ds.attrs['l0']):.3g}"
     # and its summary table gives each case's own run seconds, not the skip's
     spec = importlib.util.spec_from_file_location("run_study", ROOT / "scripts" / "paper" / "run_study.py")
     run_study = importlib.util.module_from_spec(spec)

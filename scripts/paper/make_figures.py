@@ -1,6 +1,7 @@
 """Figures of the paper's parameter study (Gou, Zhang & Zheng 2019) from a sweep dataset.
 
     python scripts/paper/make_figures.py scripts/paper/runs/sweep.nc     # or the sweep folder
+    python scripts/paper/make_figures.py A/sweep.nc B/sweep.nc --out DIR  # resolutions side by side
 
 From ``sweep.nc`` (written by ``mpscupy sweep`` / :func:`mpscupy.sweep.run_sweep`) this draws,
 next to the file:
@@ -15,7 +16,8 @@ next to the file:
 Error bars are the standard errors over the snapshots (``*_sem``). The experiment and the
 paper's MPS value at 60 deg / 12.75 m/s are drawn where the dataset holds them (breakup
 length and spray angle; the reference table has no SMD). Cases that failed or have no
-finite value are left out and listed in the figure's note.
+finite value are left out and listed in the figure's note. Given several sweeps (e.g. the
+study at two resolutions), every figure draws each one's series, labelled by its d/l0.
 """
 
 from __future__ import annotations
@@ -91,49 +93,87 @@ def _reference_point(ds: Any, quantity: str, src: str) -> tuple[int, float] | No
     return (int(hit[0]), float(values[hit[0]])) if hit.size else None
 
 
+def resolution_label(ds: Any) -> str:
+    """'d/l0 = 15' from the sweep's l0 and the jets' diameter (its base setting or the preset's)."""
+    import json
+
+    from mpscupy import make_case
+
+    l0 = float(ds.attrs.get("l0", "nan"))
+    base = json.loads(ds.attrs.get("base", "{}") or "{}")
+    d = (
+        float(base["d"])
+        if "d" in base
+        else float(make_case("impinging-jets", preset=ds.attrs.get("preset", "paper")).params["d"])
+    )
+    return f"d/l0 = {d / l0:.3g}" if np.isfinite(l0) else "d/l0 unknown"
+
+
 def figure(ds: Any, quantity: str, x: str, path: Path) -> Path:
-    """One PNG: ``quantity`` (with sem error bars) versus ``x`` along its series, with the references."""
+    """One PNG: ``quantity`` (with sem error bars) versus ``x`` along its series, with the references.
+
+    ``ds`` is one sweep dataset or a list of them (each drawn as its own series, by resolution).
+    """
     import matplotlib
 
     matplotlib.use("Agg")  # files only: no display needed on a GPU node
     import matplotlib.pyplot as plt
 
+    sets = list(ds) if isinstance(ds, (list, tuple)) else [ds]
     label, scale = DISPLAY[quantity]
-    idx = series_cases(ds, x)
     fig, ax = plt.subplots(figsize=(5.0, 3.6), constrained_layout=True)
     missing = []
     drawn = 0
-    for name, group in _groups(ds, idx):
-        xs = ds[x].values[group]
-        stations = ds["station"].values if quantity == "smd" else [None]
+    series = []
+    for k, one in enumerate(sets):
+        idx_k = series_cases(one, x)
+        prefix = resolution_label(one) if len(sets) > 1 else ""
+        for name, group in _groups(one, idx_k):
+            series.append(
+                (one, f"MPS, {prefix}" if prefix and name == "MPS (this study)" else name, group, k)
+            )
+    ticks_all = [s[0][x].values[s[2]] for s in series]
+    idx = np.concatenate([s[2] for s in series]) if series else np.zeros(0, dtype=int)
+    for one, name, group, k in series:
+        xs = one[x].values[group]
+        stations = one["station"].values if quantity == "smd" else [None]
         for s, y_station in enumerate(stations):
             if y_station is None:
-                y = ds[quantity].values[group] * scale
-                e = ds[f"{quantity}_sem"].values[group] * scale
+                y = one[quantity].values[group] * scale
+                e = one[f"{quantity}_sem"].values[group] * scale
                 lab = name
             else:
-                y = ds[quantity].values[group, s] * scale
-                e = ds[f"{quantity}_sem"].values[group, s] * scale
+                y = one[quantity].values[group, s] * scale
+                e = one[f"{quantity}_sem"].values[group, s] * scale
                 lab = f"{name}, y = {y_station * 1e3:g} mm"
             ok = np.isfinite(y)
             # a mean over a single snapshot has no standard error: draw the point without a bar
             e = np.where(np.isfinite(e), e, 0.0)
             if ok.any():
-                ax.errorbar(xs[ok], y[ok], yerr=e[ok], marker="o", capsize=3, label=lab)
+                # a second resolution open markers, so the two stay apart where they overlap
+                style = (
+                    dict(marker="o", capsize=3)
+                    if k == 0
+                    else dict(marker="D", capsize=3, mfc="none", ls="--")
+                )
+                ax.errorbar(xs[ok], y[ok], yerr=e[ok], label=lab, **style)
                 drawn += 1
-            missing += [str(ds["case"].values[group[k]]) for k in np.flatnonzero(~ok)]
+            missing += [str(one["case"].values[group[m]]) for m in np.flatnonzero(~ok)]
     markers = {"experiment": ("s", "k", "experiment"), "paper": ("^", "tab:red", "paper's MPS")}
     for src, (mk, color, lab) in markers.items():
-        ref = _reference_point(ds, quantity, src) if quantity != "smd" else None
-        if ref is not None:
-            i, value = ref
-            ax.plot(ds[x].values[i], value * scale, mk, color=color, ms=8, mfc="none", mew=1.5, label=lab)
+        refs = [(one, _reference_point(one, quantity, src)) for one in sets] if quantity != "smd" else []
+        refs = [(one, r) for one, r in refs if r is not None]
+        if refs:
+            one, (i, value) = refs[0]
+            ax.plot(one[x].values[i], value * scale, mk, color=color, ms=8, mfc="none", mew=1.5, label=lab)
             drawn += 1
     fixed = f"V = {THETA_SERIES_V:g} m/s" if x == "theta" else f"theta = {VELOCITY_SERIES_THETA:g} deg"
-    preset = ds.attrs.get("preset", "")
+    preset = sets[0].attrs.get("preset", "")
     # the resolution, which an --set l0 makes differ from the preset's: the spacing says it
-    l0 = ds.attrs.get("l0")
-    res = f", l0 = {float(l0) * 1e3:.4g} mm" if l0 is not None and np.isfinite(float(l0)) else ""
+    # (several sweeps: their labels say it)
+    l0 = sets[0].attrs.get("l0")
+    one_l0 = len(sets) == 1 and l0 is not None and np.isfinite(float(l0))
+    res = f", l0 = {float(l0) * 1e3:.4g} mm" if one_l0 else ""
     title = f"{label.split(' [')[0]} versus {x} at {fixed}\n(preset {preset}{res})"
     notes = []
     if missing:
@@ -144,7 +184,7 @@ def figure(ds: Any, quantity: str, x: str, path: Path) -> Path:
     ax.set_title("\n".join([title, *notes]), fontsize=8 if notes else 9)
     if idx.size:
         # ticks at the study's values, so that the axis shows every case even where a value is missing
-        ticks = np.unique(ds[x].values[idx])
+        ticks = np.unique(np.concatenate(ticks_all))
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
         pad = 0.05 * max(float(ticks[-1] - ticks[0]), 1.0)
         ax.set_xlim(ticks[0] - pad, ticks[-1] + pad)
@@ -158,16 +198,20 @@ def figure(ds: Any, quantity: str, x: str, path: Path) -> Path:
     return path
 
 
-def make_figures(sweep: str | Path, out_dir: str | Path | None = None) -> list[Path]:
-    """The six figures of the study from ``sweep`` (a sweep.nc or its folder); returns their paths.
+def make_figures(sweep: str | Path | list, out_dir: str | Path | None = None) -> list[Path]:
+    """The six figures of the study from ``sweep`` (a sweep.nc or its folder, or a list of them:
+    one series each); returns their paths.
 
-    They are written next to the sweep.nc unless ``out_dir`` is given.
+    They are written next to the (first) sweep.nc unless ``out_dir`` is given.
     """
-    ds = read_sweep(sweep)
-    for key in ("theta", "velocity"):
-        if key not in ds.coords or ds[key].dtype.kind != "f":
-            raise SystemExit(f"make_figures: {sweep} has no numeric coordinate {key!r}: not a jets sweep")
-    p = Path(sweep)
+    paths = list(sweep) if isinstance(sweep, (list, tuple)) else [sweep]
+    sets = [read_sweep(one) for one in paths]
+    for one, ds in zip(paths, sets):
+        for key in ("theta", "velocity"):
+            if key not in ds.coords or ds[key].dtype.kind != "f":
+                raise SystemExit(f"make_figures: {one} has no numeric coordinate {key!r}: not a jets sweep")
+    ds = sets if len(sets) > 1 else sets[0]
+    p = Path(paths[0])
     out = Path(out_dir) if out_dir is not None else (p if p.is_dir() else p.parent)
     out.mkdir(parents=True, exist_ok=True)
     return [figure(ds, q, x, out / name) for name, q, x in FIGURES]
@@ -175,10 +219,10 @@ def make_figures(sweep: str | Path, out_dir: str | Path | None = None) -> list[P
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sweep", help="sweep.nc or the sweep folder holding it")
+    ap.add_argument("sweep", nargs="+", help="sweep.nc or the sweep folder holding it (several: overlaid)")
     ap.add_argument("--out", default=None, help="folder for the PNGs (default: next to sweep.nc)")
     args = ap.parse_args(argv)
-    for path in make_figures(args.sweep, args.out):
+    for path in make_figures(args.sweep if len(args.sweep) > 1 else args.sweep[0], args.out):
         print(path)
     return 0
 
