@@ -176,7 +176,11 @@ def write_table(args: argparse.Namespace, rows: list[dict]) -> None:
         fh.write(
             f"mpscupy {mpscupy.__version__}, numpy {np.__version__}. {args.steps} steps after "
             f"{args.warmup} warm-up steps (numpy: {args.numpy_steps or args.steps} after 1); "
-            "stages synchronised.\n\n"
+            + (
+                "stages synchronised.\n\n"
+                if args.sync_stages
+                else "stages timed by device events on cupy (synchronised on numpy).\n\n"
+            )
         )
         fh.write(
             "| scene | params | backend | solver | N | ms/step | neighbours | density+assembly | solve | "

@@ -125,7 +125,8 @@ NUMERICS = {
         str,
         "storage of the PPE matrix's off-diagonal values (vectors, sums and the diagonal stay "
         "float64): float32 cuts the GPU SpMV's memory traffic by a third; 'free' stores none and "
-        "recomputes them from the positions in every product (fused kernels; otherwise float64)",
+        "recomputes them from the positions in every product (fused kernels; otherwise float64): "
+        "8 bytes an entry less memory, but a slower solve (H100, 547k jets: 32 ms against 15)",
         choices=("float64", "float32", "free"),
     ),
     "ppe_source": Param(
