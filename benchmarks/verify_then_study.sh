@@ -2,8 +2,9 @@
 # One device call that first proves this tree's kernels, then times them against a known-good
 # tree, then runs study cases with whatever time is left (the kernels -> compare -> study order
 # that session 4 planned). Prepare the known-good tree here and carry it (6f27546: the kernels
-# that passed the whole cupy suite on an H100 in session 5, 34.23 ms at 547k jets):
-#   rm -rf .perf/base && mkdir -p .perf/base && git archive 6f27546 | tar x -C .perf/base && echo "base 6f27546" > .perf/base/.label
+# that passed the whole cupy suite on an H100 in session 5, 34.23 ms at 547k jets; 421821c: session 6's,
+# 30.97 ms on an H100):
+#   rm -rf .perf/base && mkdir -p .perf/base && git archive 421821c | tar x -C .perf/base && echo "base 421821c" > .perf/base/.label
 #   echo "new $(git rev-parse --short HEAD)" > .label
 # then, through the device tool, carry [".whl", ".perf", ".label"] and run
 #   BUDGET=480 bash benchmarks/verify_then_study.sh
@@ -14,7 +15,7 @@
 # cases completed in an earlier call and carried back as .carry_study/ are skipped;
 # a failing kernel test makes it run from .perf/base instead. Everything comes back under $OUT
 # COMPARE=0 skips the two timing stages; TESTS_UNTIL=S runs the whole cupy suite after the study
-# until S seconds from the start. (a/ kernels, c/ compare, f/ the float32-values and matrix-free steps, b/ the sweep log and study.tgz without particles.h5).
+# until S seconds from the start. (a/ kernels, c/ compare, f/ the float32-values step, b/ the sweep log and study.tgz without particles.h5).
 set -u
 T0=$(date +%s); O=$OUT
 if [ "${KERNELS:-1}" = 1 ]; then
@@ -29,10 +30,10 @@ OUT=$O/c STAGES=compare COMPARE_DIR=$PWD/.perf/base CMP_TESTS=0 CMP_TIMEOUT=${CM
   CMP_ARGS='--case impinging-jets:preset=paper,jet_length=0.045 --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15' \
   bash benchmarks/gpu_run.sh > /tmp/c.log 2>&1
 grep -v "^-r\|^total\|^d" /tmp/c.log | tail -14
-# this tree only: the same case with the float32 PPE values and with the matrix-free product
-# (options the known-good tree lacks)
+# this tree only: the same case with the float32 PPE values (the matrix-free product was timed
+# in session 6: twice as slow, so it is no longer run here)
 J=impinging-jets:preset=paper,jet_length=0.045
-OUT=$O/f STAGES=steps STEP_TIMEOUT=${F32_TIMEOUT:-90} STEP_ARGS="--case $J,ppe_values=float32 --case $J,ppe_values=free \
+OUT=$O/f STAGES=steps STEP_TIMEOUT=${F32_TIMEOUT:-90} STEP_ARGS="--case $J,ppe_values=float32 \
   --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15 --label opt-$(cat .label 2>/dev/null | tr ' ' -)" \
   bash benchmarks/gpu_run.sh > /tmp/f.log 2>&1
 grep -v "^-r\|^total\|^d" /tmp/f.log | tail -6
