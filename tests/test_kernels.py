@@ -310,6 +310,21 @@ def test_pressure_gradient_kernel_equals_xp(fast):
                 "free_surface_pressure": "dirichlet",
             },
         ),
+        # a stage without a kernel (the CSF) beside fused ones: it reads the pair row index that
+        # the fused step no longer builds unless asked (StageContext.i)
+        (
+            "droplet",
+            {
+                "dim": 2,
+                "R": 0.0005,
+                "l0": 0.0001,
+                "shape": "square",
+                "pressure_gradient": "min",
+                "free_surface_pressure": "dirichlet",
+                "surface_tension_model": "csf",
+                "csf_form": "stress",
+            },
+        ),
     ],
 )
 def test_step_with_kernels_equals_xp_step(fast, scene, params):
@@ -338,7 +353,10 @@ def test_step_with_kernels_equals_xp_step(fast, scene, params):
         k = int(np.nonzero((ids == rep.min_distance_id) & fluid)[0][0])
         d = np.linalg.norm(xs[fluid] - xs[k], axis=1)
         d[d == 0] = np.inf
-        assert d.min() == pytest.approx(rep.min_distance, rel=1e-3)
+        # the correction moves a particle by dt |du| <= dt (|u*| + |u|), about 2 dt max|u|: a
+        # pair distance by up to twice that
+        moved = 4.0 * rep.dt * rep.max_speed
+        assert abs(d.min() - rep.min_distance) <= max(1e-3 * rep.min_distance, moved)
 
 
 def test_cuda_kernels_equal_xp_kernels(backend):
