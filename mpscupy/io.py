@@ -91,7 +91,8 @@ def diagnostic_attrs(key: str) -> dict[str, str]:
     if key in DIAGNOSTIC_ATTRS:
         units, long_name = DIAGNOSTIC_ATTRS[key]
     elif key.startswith("t_"):
-        units, long_name = "s", f"wall-clock time spent in stage {key[2:]}"
+        # the wall clock around the stage on numpy, the span between CUDA events on cupy
+        units, long_name = "s", f"time spent in stage {key[2:]}"
     else:
         units, long_name = "", key.replace("_", " ")
     return {"units": units, "long_name": long_name}
