@@ -294,37 +294,26 @@ def test_pressure_gradient_kernel_equals_xp(fast):
     np.testing.assert_allclose(np.linalg.norm(xh[jm] - xh[nb + np.arange(nf)], axis=1), want_min, rtol=1e-12)
 
 
+#: a square drop on the kernel path: the drop's own defaults (sym gradient, ghost surface) have
+#: no kernel, so take the ones that do
+KERNEL_DROP = {
+    "dim": 2,
+    "R": 0.0005,
+    "l0": 0.0001,
+    "shape": "square",
+    "pressure_gradient": "min",
+    "free_surface_pressure": "dirichlet",
+}
+
+
 @pytest.mark.parametrize(
     "scene,params",
     [
         ("dam-break", {"dim": 2, "l0": 0.01}),
-        # the drop's own defaults (sym gradient, ghost surface) have no kernel: take the ones that do
-        (
-            "droplet",
-            {
-                "dim": 2,
-                "R": 0.0005,
-                "l0": 0.0001,
-                "shape": "square",
-                "pressure_gradient": "min",
-                "free_surface_pressure": "dirichlet",
-            },
-        ),
+        ("droplet", KERNEL_DROP),
         # a stage without a kernel (the CSF) beside fused ones: it reads the pair row index that
         # the fused step no longer builds unless asked (StageContext.i)
-        (
-            "droplet",
-            {
-                "dim": 2,
-                "R": 0.0005,
-                "l0": 0.0001,
-                "shape": "square",
-                "pressure_gradient": "min",
-                "free_surface_pressure": "dirichlet",
-                "surface_tension_model": "csf",
-                "csf_form": "stress",
-            },
-        ),
+        ("droplet", {**KERNEL_DROP, "surface_tension_model": "csf", "csf_form": "stress"}),
     ],
 )
 def test_step_with_kernels_equals_xp_step(fast, scene, params):
