@@ -99,7 +99,10 @@ if [[ $STAGES == *stability* ]]; then
   echo "stability done $(( $(date +%s) - t0 )) s"
 fi
 if [[ $STAGES == *droplet* ]]; then
+  # DROP_SET: "KEY=VALUE ..." for --set; DROP_ONLY, DROP_PERIODS as in droplet.py
+  dset=(); for kv in ${DROP_SET:-}; do dset+=(--set "$kv"); done
   timeout ${DROP_TIMEOUT:-120} python3 scripts/validation/droplet.py --backend cupy --resolution ${DROP_RES:-10} \
+    --only ${DROP_ONLY:-square,circle,ellipse} --periods ${DROP_PERIODS:-3} "${dset[@]}" \
     --out "$OUT/droplet" 2>&1 | tail -30 | tee "$OUT/droplet.log"
   echo "droplet done $(( $(date +%s) - t0 )) s"
 fi

@@ -239,12 +239,41 @@ def test_fused_cg_loop_equals_plain_loop(fast):
         alpha=0.0,
         relax=0.2,
     )
-    for every in (1, 4):
+    base = get_solver("pcg-jacobi", fused=False, check_every=1).solve(bk, sysm.A, sysm.b, rtol=1e-9)
+    assert base.converged and base.iterations > 8
+    for every in (1, 4, 16):
         plain = get_solver("pcg-jacobi", fused=False, check_every=every).solve(bk, sysm.A, sysm.b, rtol=1e-9)
         fused = get_solver("pcg-jacobi", fused=True, check_every=every).solve(bk, sysm.A, sysm.b, rtol=1e-9)
         assert plain.converged and fused.converged
-        assert fused.iterations == plain.iterations
-        close(fused.x, plain.x, bk, rtol=1e-9, atol=1e-12)
+        # the plain loop runs on to its next check; the fused one stops on the device at the
+        # iteration that met the tolerance, with that iteration's x
+        assert plain.iterations % every == 0 and plain.iterations >= base.iterations
+        assert fused.iterations == base.iterations
+        close(fused.x, base.x, bk, rtol=1e-9, atol=1e-12)
+    # the same through the matrix-free PPE operator, whose SpMV + dot also stops on the device
+    op = ppe_operator(
+        bk,
+        xd,
+        pairs,
+        0,
+        n_star,
+        surface,
+        re=3.1,
+        rmin=R_MIN,
+        n0_lap=n0_lap,
+        lam=lam,
+        n0=30.0,
+        dim=3,
+        dt=1e-3,
+        rho=1000.0,
+        alpha=0.0,
+        relax=0.2,
+    )
+    one = get_solver("pcg-jacobi", fused=False, check_every=1).solve(bk, op.A, op.b, rtol=1e-9)
+    for every in (1, 16):
+        res = get_solver("pcg-jacobi", fused=True, check_every=every).solve(bk, op.A, op.b, rtol=1e-9)
+        assert res.converged and res.iterations == one.iterations
+        close(res.x, one.x, bk, rtol=1e-9, atol=1e-12)
     # plain CG (no preconditioner) through the same fused loop
     a = get_solver("pcg-jacobi", preconditioner=None, fused=True).solve(bk, sysm.A, sysm.b, rtol=1e-9)
     b = get_solver("pcg-jacobi", preconditioner=None, fused=False).solve(bk, sysm.A, sysm.b, rtol=1e-9)
@@ -259,6 +288,12 @@ def test_fused_cg_reports_breakdown(fast):
     b = bk.asarray(np.array([1.0, 1.0, 1.0, 1.0]))
     res = get_solver("pcg-jacobi", preconditioner=None, fused=True, check_every=1).solve(bk, A, b, rtol=1e-10)
     assert not res.converged
+    # a later check sees the breakdown at the iteration it happened, x frozen there
+    late = get_solver("pcg-jacobi", preconditioner=None, fused=True, check_every=16).solve(
+        bk, A, b, rtol=1e-10
+    )
+    assert not late.converged and late.iterations == res.iterations < 16
+    close(late.x, res.x, bk)
 
 
 def test_pressure_gradient_kernel_equals_xp(fast):
@@ -390,15 +425,13 @@ def test_cuda_kernels_equal_xp_kernels(backend):
     close(d, xp.dot(v, y), bk)
     rng = np.random.default_rng(4)
     vecs = [bk.asarray(rng.normal(size=n - 10)) for _ in range(5)]  # p, Ap, x, r, dinv
-    ok = xp.ones(1, dtype=xp.int32)
     rz, pAp = xp.dot(vecs[3], vecs[3]), xp.dot(vecs[0], vecs[1]) + 1000.0
     for dinv in (vecs[4] ** 2 + 0.5, None):
         xa, ra, xb, rb = vecs[2].copy(), vecs[3].copy(), vecs[2].copy(), vecs[3].copy()
         za, zb = xp.empty_like(xa), xp.empty_like(xa)
-        sa = bk.kernels.cg_update(
-            vecs[0], vecs[1], dinv, rz, pAp, ok, xa, ra, za if dinv is not None else ra, ws
-        )
-        sb = ref.cg_update(vecs[0], vecs[1], dinv, rz, pAp, ok, xb, rb, zb if dinv is not None else rb, {})
+        ws, wr = bk.kernels.cg_workspace(n - 10), ref.cg_workspace(n - 10)
+        sa = bk.kernels.cg_update(vecs[0], vecs[1], dinv, rz, pAp, xa, ra, za if dinv is not None else ra, ws)
+        sb = ref.cg_update(vecs[0], vecs[1], dinv, rz, pAp, xb, rb, zb if dinv is not None else rb, wr)
         close(xa, xb, bk)
         close(ra, rb, bk)
         close(sa[0], sb[0], bk)
@@ -430,12 +463,11 @@ def test_cuda_reductions_on_a_device_filling_grid(backend):
     assert k._reduce_blocks(n, 256) < k._blocks(n, 256)
     ws = k.cg_workspace(n)
     p_, Ap, x0, r0, dv = (bk.asarray(rng.normal(size=n)) for _ in range(5))
-    ok = xp.ones(1, dtype=xp.int32)
     rz, pAp = xp.dot(r0, r0), xp.dot(p_, Ap) + 1e6
     xa, ra, za = x0.copy(), r0.copy(), xp.empty_like(x0)
     xb, rb, zb = x0.copy(), r0.copy(), xp.empty_like(x0)
-    sa = k.cg_update(p_, Ap, dv * dv + 0.5, rz, pAp, ok, xa, ra, za, ws)
-    sb = ref.cg_update(p_, Ap, dv * dv + 0.5, rz, pAp, ok, xb, rb, zb, {})
+    sa = k.cg_update(p_, Ap, dv * dv + 0.5, rz, pAp, xa, ra, za, ws)
+    sb = ref.cg_update(p_, Ap, dv * dv + 0.5, rz, pAp, xb, rb, zb, ref.cg_workspace(n))
     close(xa, xb, bk)
     close(ra, rb, bk)
     close(sa[0], sb[0], bk, rtol=1e-10)

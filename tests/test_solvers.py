@@ -127,8 +127,11 @@ def test_check_every_counts(backend):
     for k in (2, 5, 7, 16, 33):
         res = get_solver("pcg-jacobi", check_every=k).solve(backend, A, b, rtol=1e-9)
         assert res.converged
-        assert res.iterations % k == 0
-        assert base.iterations <= res.iterations <= base.iterations + k - 1
+        if backend.kernels is not None:  # the fused loop stops on the device
+            assert res.iterations == base.iterations
+        else:
+            assert res.iterations % k == 0
+            assert base.iterations <= res.iterations <= base.iterations + k - 1
     # maxiter not a multiple of k: the last check happens at maxiter.
     res = get_solver("pcg-jacobi", check_every=7).solve(backend, A, b, rtol=1e-9, maxiter=10)
     assert res.iterations == 10 and not res.converged
@@ -139,10 +142,11 @@ def test_default_check_every_depends_on_device(backend):
     b = backend.asarray(np.ones(144))
     res = get_solver("pcg-jacobi").solve(backend, A, b, rtol=1e-10)
     assert res.converged
-    if backend.is_gpu:
-        assert res.iterations % 16 == 0
     ref = get_solver("pcg-jacobi", check_every=1).solve(backend, A, b, rtol=1e-10)
-    assert ref.iterations <= res.iterations < ref.iterations + (16 if backend.is_gpu else 1)
+    if backend.is_gpu and backend.kernels is None:
+        assert res.iterations % 16 == 0
+    spill = 16 if backend.is_gpu and backend.kernels is None else 1
+    assert ref.iterations <= res.iterations < ref.iterations + spill
 
 
 # -- preconditioning ---------------------------------------------------------------------
@@ -192,8 +196,10 @@ def test_pcg_breakdown_on_indefinite_matrix(backend, every):
     # Positive diagonal but eigenvalues 3 and -1: the second step has p.Ap < 0.
     A = backend.sparse.csr_matrix(sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]])))
     res = get_solver("pcg-jacobi", check_every=every).solve(backend, A, backend.asarray(np.array([1.0, 0.0])))
-    # Breakdown happens in iteration 2 and is seen at the first check from then on.
-    assert not res.converged and res.iterations == (2 if every == 1 else every)
+    # Breakdown happens in iteration 2 and is seen at the first check from then on; the fused
+    # loop (GPU) stops on the device there.
+    fused = backend.kernels is not None
+    assert not res.converged and res.iterations == (2 if every == 1 or fused else every)
     x = to_np(backend, res.x)
     np.testing.assert_allclose(x, [1.0, 0.0])  # frozen at the last good iterate
     assert math.isfinite(res.residual)

@@ -67,8 +67,10 @@ __device__ __forceinline__ double mps_block_sum(double v, double* shared) {
 
 /* Grid-wide sums of a and b into result[0], result[1] without a second launch: each block
    stores its partial sums, and the last block to finish (a ticket counter) adds them in block
-   order (deterministic). partial holds 2 gridDim.x doubles; ticket is 0 on entry and on exit. */
-__device__ void mps_grid_sum2(double a, double b, double* partial, unsigned int* ticket, double* result) {
+   order (deterministic). partial holds 2 gridDim.x doubles; ticket is 0 on entry and on exit.
+   Returns true in the one thread that wrote result (thread 0 of the last block), which may then
+   act on the sums. */
+__device__ bool mps_grid_sum2(double a, double b, double* partial, unsigned int* ticket, double* result) {
     __shared__ double sh[32];
     __shared__ bool last;
     a = mps_block_sum(a, sh);
@@ -93,8 +95,10 @@ __device__ void mps_grid_sum2(double a, double b, double* partial, unsigned int*
             result[0] = sa;
             result[1] = sb;
             *ticket = 0u;
+            return true;
         }
     }
+    return false;
 }
 
 /* out[index[t]] = min(out[index[t]], values[t]) in float64 exactly (a CAS loop): CuPy 14's
@@ -363,13 +367,15 @@ extern "C" __global__ void mps_ppe_matvec(
     }
 }
 
-/* y = A x as mps_ppe_matvec, and result[0] = x . y in the same launch. */
+/* y = A x as mps_ppe_matvec, and result[0] = x . y in the same launch; inside the CG loop it
+   returns at once once state[1] (mps_cg_update's "still running" flag) is 0. */
 extern "C" __global__ void mps_ppe_matvec_dot(
     const long long* __restrict__ offsets, const int* __restrict__ col, const void* __restrict__ val,
     const double* __restrict__ diag, const long long m, const double* __restrict__ xv,
     double* __restrict__ y, double* __restrict__ partial, unsigned int* __restrict__ ticket,
-    double* __restrict__ result, const int f32)
+    double* __restrict__ result, const int f32, const int* __restrict__ state)
 {
+    if (state[1] == 0) return;  /* the CG loop has stopped (mps_cg_update): nothing to do */
     const int lane = threadIdx.x & 31;
     const long long warps = ((long long)gridDim.x * blockDim.x) >> 5;
     double acc = 0.0;
@@ -396,8 +402,9 @@ extern "C" __global__ void mps_ppe_matvec_free(
     const int row0, const long long m, const int dim, const double re, const double rmin,
     const double c, const double* __restrict__ diag, const double* __restrict__ xv,
     double* __restrict__ y, const int with_dot, double* __restrict__ partial,
-    unsigned int* __restrict__ ticket, double* __restrict__ result)
+    unsigned int* __restrict__ ticket, double* __restrict__ result, const int* __restrict__ state)
 {
+    if (with_dot && state[1] == 0) return;  /* as mps_ppe_matvec_dot */
     const int lane = threadIdx.x & 31;
     const long long warps = ((long long)gridDim.x * blockDim.x) >> 5;
     double acc = 0.0;
@@ -423,17 +430,25 @@ extern "C" __global__ void mps_ppe_matvec_free(
     if (with_dot) mps_grid_sum2(acc, 0.0, partial, ticket, result);
 }
 
-/* CG: alpha = rz/pAp unless broken down (ok == 0 or pAp <= 0); x += alpha p, r -= alpha Ap,
-   z = dinv r (when has_dinv). With the two dot products of the next step in the same launch. */
+/* CG: alpha = rz/pAp unless broken down (state[0] == 0 or pAp <= 0); x += alpha p, r -= alpha Ap,
+   z = dinv r (when has_dinv); result[0] = r . z, result[1] = r . r of the updated vectors (the next
+   rz, the check) in the same launch. state = {good, running, iterations}: the loop stops on the
+   device. The thread that ends the grid sum counts the iteration into state[2], copies r . r to
+   rr_out (result is one of two alternating buffers), and clears state[1] once r . r <= thr
+   (converged), on a breakdown (also clearing state[0]) or on NaN. From then on this kernel,
+   mps_cg_direction and mps_ppe_matvec_dot return at once, so the iterations that the host
+   launches before its next check cost a few microseconds each instead of a full iteration. */
 extern "C" __global__ void mps_cg_update(
     const long long n, const double* __restrict__ p, const double* __restrict__ Ap,
     const double* __restrict__ dinv, const int has_dinv, const double* __restrict__ rz,
-    const double* __restrict__ pAp, const int* __restrict__ ok, double* __restrict__ x,
+    const double* __restrict__ pAp, int* __restrict__ state, double* __restrict__ x,
     double* __restrict__ r, double* __restrict__ z, double* __restrict__ partial,
-    unsigned int* __restrict__ ticket, double* __restrict__ result)
+    unsigned int* __restrict__ ticket, double* __restrict__ result, const double thr,
+    double* __restrict__ rr_out)
 {
-    /* and result[0] = r . z, result[1] = r . r of the updated vectors (the next rz, the check) */
-    const bool good = ok[0] != 0 && pAp[0] > 0.0;
+    /* every block reads state before it takes its ticket, and only the last block writes it */
+    if (state[1] == 0) return;
+    const bool good = state[0] != 0 && pAp[0] > 0.0;
     const double alpha = good ? rz[0] / pAp[0] : 0.0;
     double a_rz = 0.0, a_rr = 0.0;
     GRID_STRIDE(t, n) {
@@ -445,19 +460,23 @@ extern "C" __global__ void mps_cg_update(
         a_rz += rt * zt;
         a_rr += rt * rt;
     }
-    mps_grid_sum2(a_rz, a_rr, partial, ticket, result);
+    if (mps_grid_sum2(a_rz, a_rr, partial, ticket, result)) {
+        const double rr = result[1];
+        rr_out[0] = rr;
+        state[2] += 1;
+        if (!good) state[0] = 0;
+        if (!good || !(rr > thr)) state[1] = 0;
+    }
 }
 
-/* CG: beta = rz_new / rz_old (1 when rz_old is 0), p = z + beta p; thread 0 records a
-   breakdown (pAp <= 0) in ok for the following iterations and the host check. */
+/* CG: beta = rz_new / rz_old (1 when rz_old is 0), p = z + beta p, unless the loop has stopped. */
 extern "C" __global__ void mps_cg_direction(
     const long long n, const double* __restrict__ z, const double* __restrict__ rz_new,
-    const double* __restrict__ rz_old, const double* __restrict__ pAp, int* __restrict__ ok,
-    double* __restrict__ p)
+    const double* __restrict__ rz_old, const int* __restrict__ state, double* __restrict__ p)
 {
+    if (state[1] == 0) return;
     const double beta = rz_new[0] / (rz_old[0] > 0.0 ? rz_old[0] : 1.0);
     GRID_STRIDE(t, n) { p[t] = z[t] + beta * p[t]; }
-    if (blockIdx.x == 0 && threadIdx.x == 0) ok[0] = (ok[0] != 0 && pAp[0] > 0.0) ? 1 : 0;
 }
 
 /* Pressure gradient, eq. 5, at positions x for fluid i = nb + a, over pressure-carrying

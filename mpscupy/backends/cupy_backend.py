@@ -226,6 +226,7 @@ class CudaKernels:
                 ws["partial"] if dot else res,
                 ws["ticket"] if dot else cp.zeros(1, dtype=cp.uint32),
                 res,
+                ws["state"] if dot else cp.ones(3, dtype=cp.int32),
             )
             blocks = self._reduce_blocks(m * 32, 256) if dot else None
             self._launch("mps_ppe_matvec_free", m * 32, args, threads=256, blocks=blocks)
@@ -258,6 +259,9 @@ class CudaKernels:
             "pAp": cp.zeros(2, dtype=_F64),
             "sums": (cp.zeros(2, dtype=_F64), cp.zeros(2, dtype=_F64)),
             "flip": 0,
+            # the loop's state on the device, {good, running, iterations} (mps_cg_update), and r . r
+            "state": cp.asarray([1, 1, 0], dtype=cp.int32),
+            "rr": cp.full(1, float("inf"), dtype=_F64),
         }
 
     @staticmethod
@@ -297,12 +301,14 @@ class CudaKernels:
             ws["ticket"],
             res,
             f32,
+            ws["state"],
         )
         self._launch("mps_ppe_matvec_dot", m * 32, args, threads=256, blocks=self._reduce_blocks(m * 32, 256))
         return res[:1]
 
-    def cg_update(self, p, Ap, dinv, rz, pAp, ok, x, r, z, ws):  # noqa: ANN001, ANN201
-        """The CG update; returns (r . z, r . r) of the new r and z as device scalars."""
+    def cg_update(self, p, Ap, dinv, rz, pAp, x, r, z, ws, threshold=-1.0):  # noqa: ANN001, ANN201
+        """The CG update; returns (r . z, r . r) of the new r and z as device scalars, and stops
+        the loop on the device (``ws["state"]``) once r . r <= threshold or on a breakdown."""
         n = int(p.shape[0])
         has = dinv is not None
         res = ws["sums"][ws["flip"]]
@@ -315,20 +321,22 @@ class CudaKernels:
             _I32(int(has)),
             rz,
             pAp,
-            ok,
+            ws["state"],
             x,
             r,
             z,
             ws["partial"],
             ws["ticket"],
             res,
+            _F64(threshold),
+            ws["rr"],
         )
         self._launch("mps_cg_update", n, args, threads=256, blocks=self._reduce_blocks(n, 256))
         return res[:1], res[1:2]
 
-    def cg_direction(self, z, rz_new, rz_old, pAp, ok, p):  # noqa: ANN001, ANN201
+    def cg_direction(self, z, rz_new, rz_old, p, ws):  # noqa: ANN001, ANN201
         n = int(p.shape[0])
-        self._launch("mps_cg_direction", n, (_I64(n), z, rz_new, rz_old, pAp, ok, p), threads=256)
+        self._launch("mps_cg_direction", n, (_I64(n), z, rz_new, rz_old, ws["state"], p), threads=256)
 
     def pressure_gradient(self, x, p, indptr, J, nb, nd, nf, dim, re, rmin, use_min, coef):  # noqa: ANN001, ANN201
         grad = cp.empty((nf, dim), dtype=_F64)

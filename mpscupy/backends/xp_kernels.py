@@ -176,35 +176,47 @@ class XpKernels:
 
     # -- conjugate gradient ------------------------------------------------------------
     def cg_workspace(self, n: int) -> dict:
-        """Buffers of the fused reductions (none needed here)."""
-        return {}
+        """The loop's state {good, running, iterations} and its last r . r (no reduction buffers
+        are needed here)."""
+        xp = self.xp
+        return {"state": xp.asarray([1, 1, 0], dtype=xp.int32), "rr": xp.full(1, xp.inf)}
 
     def matvec_dot(self, offsets, col, val, diag, v, out, ws):  # noqa: ANN001, ANN201
-        """out = A v; returns v . out."""
+        """out = A v; returns v . out. (The CUDA kernel skips the work once the loop has stopped;
+        here it is done anyway: the update below then leaves x, r and p as they are.)"""
         self.matvec(offsets, col, val, diag, v, out)
         return self.xp.dot(v, out)
 
-    def cg_update(self, p, Ap, dinv, rz, pAp, ok, x, r, z, ws):  # noqa: ANN001, ANN201
+    def cg_update(self, p, Ap, dinv, rz, pAp, x, r, z, ws, threshold=-1.0):  # noqa: ANN001, ANN201
         """alpha = rz/pAp unless broken down; x += alpha p; r -= alpha Ap; z = dinv r.
 
         Returns (r . z, r . r) of the updated vectors: the next rz and the convergence check.
+        While ``ws["state"]`` says the loop runs, counts the iteration and stops the loop once
+        r . r <= threshold, on a breakdown (p . Ap <= 0, also clearing "good") or on NaN; once
+        stopped, nothing changes. Written without a host transfer, like the CUDA kernel.
         """
         xp = self.xp
-        good = (ok[0] != 0) & (pAp > 0)
-        alpha = xp.where(good, rz / xp.where(good, pAp, 1.0), 0.0)
+        st = ws["state"]
+        live = st[1:2] != 0
+        good = (st[0:1] != 0) & (pAp > 0)
+        act = live & good
+        alpha = xp.where(act, rz / xp.where(act, pAp, 1.0), 0.0)
         x += alpha * p
         r -= alpha * Ap
         if dinv is not None:
             xp.multiply(dinv, r, out=z)
-        return xp.dot(r, z), xp.dot(r, r)
+        rz_new, rr = xp.dot(r, z), xp.dot(r, r)
+        st[2:3] += live.astype(st.dtype)
+        st[0:1] = xp.where(live & ~good, 0, st[0:1])
+        st[1:2] = xp.where(live & (~good | ~(rr > threshold)), 0, st[1:2])
+        ws["rr"][...] = xp.where(live, rr, ws["rr"])
+        return rz_new, rr
 
-    def cg_direction(self, z, rz_new, rz_old, pAp, ok, p):  # noqa: ANN001, ANN201
-        """p = z + beta p with beta = rz_new / rz_old (1 when rz_old is 0); record breakdown."""
+    def cg_direction(self, z, rz_new, rz_old, p, ws):  # noqa: ANN001, ANN201
+        """p = z + beta p with beta = rz_new / rz_old (1 when rz_old is 0), unless stopped."""
         xp = self.xp
         beta = rz_new / xp.where(rz_old > 0, rz_old, 1.0)
-        p *= beta
-        p += z
-        ok[0] = xp.where((ok[0] != 0) & (pAp > 0), 1, 0)
+        p[...] = xp.where(ws["state"][1:2] != 0, z + beta * p, p)
 
     # -- pressure gradient (eq. 5) -----------------------------------------------------
     def pressure_gradient(self, x, p, indptr, J, nb, nd, nf, dim, re, rmin, use_min, coef):  # noqa: ANN001, ANN201

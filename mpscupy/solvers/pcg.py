@@ -19,9 +19,10 @@ class JacobiPCG(Solver):
     on a GPU every such device-to-host transfer is a synchronisation that drains the
     queue of launched kernels; with a few small kernels per iteration that stall costs
     more than the iteration. So convergence is tested only every ``check_every``
-    iterations (and at ``maxiter``): at most ``check_every - 1`` iterations are wasted
-    beyond the first one that met the tolerance, and the iteration count is a multiple
-    of ``check_every`` unless ``maxiter`` stops the loop. The stopping test uses the
+    iterations (and at ``maxiter``). On the plain path at most ``check_every - 1``
+    iterations are wasted beyond the first one that met the tolerance, and the iteration
+    count is a multiple of ``check_every`` unless ``maxiter`` stops the loop (the fused
+    path stops on the device; see ``fused``). The stopping test uses the
     recursively updated residual; the true residual is computed once at the end.
 
     Breakdown (p.Ap <= 0: the matrix is not positive definite) sets a flag on the
@@ -34,6 +35,13 @@ class JacobiPCG(Solver):
     launches (SpMV with p . Ap; the x, r, z update with r . z and r . r; the new direction),
     whose scalars (alpha, beta, the breakdown flag, the sums) never leave the device; False runs
     the plain array expressions (the reference).
+
+    On the fused path the loop also stops on the device: the update clears a "running" flag
+    once r . r meets the tolerance (or on a breakdown), and from then on the three kernels
+    return at once. The iterations launched before the next host check then cost a few
+    microseconds each instead of a full SpMV, and the reported count is the iterations that
+    ran, the same as with ``check_every=1`` (with a library matrix, as opposed to the PPE
+    operator, the SpMV itself still runs).
     """
 
     name = "pcg-jacobi"
@@ -117,9 +125,9 @@ class JacobiPCG(Solver):
     ) -> Outcome:
         """The loop above with the backend's fused kernels (same iterates to rounding)."""
         xp = backend.xp
-        ok = xp.ones(1, dtype=xp.int32)
         Ap = xp.empty_like(p)
         ws = k.cg_workspace(int(p.shape[0]))
+        state = ws["state"]  # {good, running, iterations}, kept on the device by cg_update
         # an operator's SpMV also gives p . Ap; a library matrix needs a separate dot
         matvec_dot = getattr(A, "matvec_dot", None)
         it = 0
@@ -129,16 +137,19 @@ class JacobiPCG(Solver):
             else:
                 Ap = A @ p
                 pAp = xp.dot(p, Ap)
-            # updates x, r, z and returns r . z and r . r of the new vectors, computed in passing
-            rz_new, rr = k.cg_update(p, Ap, dinv, rz, pAp, ok, x, r, z, ws)
-            k.cg_direction(z, rz_new, rz, pAp, ok, p)
+            # updates x, r, z and returns r . z and r . r of the new vectors, computed in passing;
+            # stops the loop on the device once r . r <= threshold
+            rz_new, _ = k.cg_update(p, Ap, dinv, rz, pAp, x, r, z, ws, threshold)
+            k.cg_direction(z, rz_new, rz, p, ws)
             rz = rz_new
             it += 1
             if it % every == 0 or it == maxiter:
-                verdict = _verdict(backend, rr, ok[0], threshold)
-                if verdict is not None:
-                    return Outcome(x, it, verdict)
-        return Outcome(x, it, False)
+                rr, good, _, done = backend.scalars_to_host(ws["rr"], state[0], state[1], state[2])
+                if rr <= threshold:
+                    return Outcome(x, int(done), True)
+                if not good or not math.isfinite(rr):
+                    return Outcome(x, int(done), False)
+        return Outcome(x, int(backend.scalars_to_host(state[2])[0]), False)
 
 
 def _verdict(backend: Any, rr: Any, ok: Any, threshold: float) -> bool | None:

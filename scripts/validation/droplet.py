@@ -120,6 +120,19 @@ def lattice_shear_modulus(
     )
 
 
+def backend_for(name: str):
+    """A backend name, or "numpy-fused": numpy through the fused-kernel path (``XpKernels``, the
+    CUDA kernels' tested twin), where ``ppe_values`` acts."""
+    if name != "numpy-fused":
+        return name
+    from mpscupy.backends.numpy_backend import NumpyBackend
+    from mpscupy.backends.xp_kernels import XpKernels
+
+    bk = NumpyBackend()
+    bk.kernels = XpKernels(bk)
+    return bk
+
+
 def run(shape: str, args, extra) -> tuple[Simulation, list, float, np.ndarray]:
     """One run to ``args.periods`` n = 2 periods: samples over its second half, and per step
     (t, D) with D = <x^2> - <y^2> (2D) or <x^2> - (<y^2> + <z^2>)/2 (3D), in l0^2."""
@@ -128,7 +141,7 @@ def run(shape: str, args, extra) -> tuple[Simulation, list, float, np.ndarray]:
     case = make_case("droplet", dim=args.dim, R=R, l0=l0, shape=shape, **extra)
     p = case.params
     T = n2_period(p["dim"], p["sigma"], p["rho"], R)
-    sim = Simulation(case, backend=args.backend, solver=args.solver, timing=False)
+    sim = Simulation(case, backend=backend_for(args.backend), solver=args.solver, timing=False)
     samples, moment = [], []
 
     def cb(s):
@@ -297,7 +310,7 @@ def circle(args, extra, res: dict, p: dict, n0: float) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--backend", default="numpy")
+    ap.add_argument("--backend", default="numpy", help="numpy, cupy, or numpy-fused (see backend_for)")
     ap.add_argument("--solver", default="pcg-jacobi")
     ap.add_argument("--dim", type=int, default=2)
     ap.add_argument("--resolution", type=int, default=10, help="R / l0")
