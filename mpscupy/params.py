@@ -186,10 +186,12 @@ NUMERICS = {
     "cfl": Param("cfl", 0.2, float, "Courant number of the time-step limit", check=positive),
     "capillary_safety": Param(
         "capillary_safety",
-        0.5,
+        None,
         float,
-        "factor on the capillary limit sqrt(rho l0^3 / (2 pi sigma))",
+        "factor on the capillary limit sqrt(rho l0^3 / (2 pi sigma)) (default: 0.5, or 0.25 with "
+        "csf_form=stress, whose drop needs the shorter step)",
         check=positive,
+        optional=True,
     ),
     "viscous_safety": Param(
         "viscous_safety", 0.125, float, "factor on the viscous limit l0^2/nu", check=positive

@@ -26,6 +26,22 @@ def test_model_is_chosen_by_parameter():
     assert isinstance(build_stages(("surface_tension",), q)[0], ContinuumSurfaceForce)
 
 
+def test_capillary_step_is_halved_for_the_stress_form_unless_given():
+    """The stress CSF gets capillary_safety 0.25 by default (its drop drifts and goes unstable at
+    0.5), every other model 0.5; a given value wins. The step's capillary limit follows."""
+    from mpscupy.simulation import Simulation
+
+    def limit(**kw):
+        case = make_case("droplet", dim=2, R=5e-4, l0=1e-4, **kw)
+        return case.params["capillary_safety"], Simulation(case, backend="numpy").method.static_limits()
+
+    (s_pot, lim_pot), (s_st, lim_st) = limit(), limit(surface_tension_model="csf", csf_form="stress")
+    assert (s_pot, s_st) == (0.5, 0.25)
+    assert lim_st["capillary"] == pytest.approx(0.5 * lim_pot["capillary"], rel=1e-12)
+    assert limit(surface_tension_model="csf", csf_form="stress", capillary_safety=0.4)[0] == 0.4
+    assert make_case("dam-break").params["capillary_safety"] == 0.5
+
+
 @pytest.mark.parametrize("jitter", [0.0, 0.05])
 def test_lattice_disk_curvature_and_laplace_force(backend, jitter):
     # R = 10 l0: mean curvature of the surface particles within 20% of that of their own layer

@@ -19,6 +19,16 @@ class Initial:
     kind: np.ndarray
 
 
+def default_capillary_safety(p: dict[str, Any]) -> float:
+    """The factor on the capillary step limit when none is given: 0.5, and 0.25 for the CSF as
+    a surface stress. At 0.5 the stress-CSF drop's n = 2 period drifts with resolution (0.975 /
+    1.075 T at R/l0 = 10 / 20) and goes unstable at R/l0 = 40, and the 3D drop holds 0.83 of the
+    Laplace pressure; at 0.25 the period is 0.96-1.05 T at R/l0 = 10-40 and the 3D pressure 1.03
+    (benchmarks/RESULTS.md, issue 4): that time-step error, not the model, was the drift."""
+    stress = p.get("surface_tension_model") == "csf" and p.get("csf_form") == "stress"
+    return 0.25 if stress else 0.5
+
+
 class Scene:
     """A case family. Subclasses set ``name``, ``physics``, ``own_params`` and ``build``.
 
@@ -46,6 +56,8 @@ class Scene:
 
     def resolve(self, values: dict[str, Any] | None = None) -> dict[str, Any]:
         p = resolve(self.parameters(), values)
+        if p.get("capillary_safety") is None:
+            p["capillary_safety"] = default_capillary_safety(p)
         return self.derive(p)
 
     def derive(self, p: dict[str, Any]) -> dict[str, Any]:
