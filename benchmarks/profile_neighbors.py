@@ -44,6 +44,27 @@ def _median_ms(bk, fn, repeat: int) -> float:
     return statistics.median(out)
 
 
+def pair_pass_pieces(bk, setup: tuple, repeat: int) -> list[tuple[str, float]]:
+    """Median milliseconds of the pieces of the cupy backend's ``cell_pairs``: its setup (the
+    gather and casts of ``_pair_launch``), the count pass, the scan with its host sync, the
+    output allocation and the fill pass."""
+    xp = bk.xp
+    offsets, counts, launch = bk._pair_launch(*setup)
+    out = [("setup (gather, casts)", _median_ms(bk, lambda: bk._pair_launch(*setup), repeat))]
+    out.append(("count pass", _median_ms(bk, lambda: launch(0, offsets, counts, None), repeat)))
+    scan = _median_ms(bk, lambda: (xp.cumsum(counts, out=offsets[1:]), int(offsets[-1].get())), repeat)
+    out.append(("scan + host sync", scan))
+    m = int(offsets[-1].get())
+
+    def alloc():
+        return xp.empty(m, dtype=xp.int32), xp.empty(m, dtype=xp.int32), xp.empty(m, dtype=xp.float64)
+
+    out.append(("allocate outputs", _median_ms(bk, alloc, repeat)))
+    bufs = alloc()
+    out.append(("fill pass", _median_ms(bk, lambda: launch(1, offsets, counts, bufs), repeat)))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--case", required=True)
@@ -110,8 +131,7 @@ def main() -> None:
         record(f"  argsort {tag}", _median_ms(bk, lambda key=key: xp.argsort(key), args.repeat))
         order = xp.argsort(key)
         sk = key[order]
-        prof = getattr(bk, "cell_pairs_profile", None)
-        if prof is not None:
+        if hasattr(bk, "_pair_launch"):
             from mpscupy.neighbors import _cell_table
 
             table = _cell_table(bk, sk, dims, n)
@@ -120,7 +140,9 @@ def main() -> None:
                 f"  cell table {tag}",
                 _median_ms(bk, lambda sk=sk, d=dims: _cell_table(bk, sk, d, n), args.repeat),
             )
-            for piece, ms in prof(x, order, sk, strides, radius, split, lo_h, table, args.repeat).items():
+            for piece, ms in pair_pass_pieces(
+                bk, (x, order, sk, strides, radius, split, lo_h, table), args.repeat
+            ):
                 record(f"  {piece} {tag}", ms)
     for r_l0 in (2.1, 3.1, 3.6, 4.1):
         record(

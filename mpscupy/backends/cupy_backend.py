@@ -470,9 +470,7 @@ class CupyBackend(Backend):
         tables or any O(candidates) temporaries. ``table`` (int32, n_cells + 1: the first slot of
         every cell key) replaces the binary searches for the rows' bounds where given.
         """
-        args, offsets, counts, launch = self._pair_launch(
-            x, order, sorted_keys, strides, radius, split, lo, table
-        )
+        offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius, split, lo, table)
         launch(0, offsets, counts, None)
         cp.cumsum(counts, out=offsets[1:])
         m = int(offsets[-1].get())
@@ -497,7 +495,8 @@ class CupyBackend(Backend):
         lo: Any,
         table: Any = None,
     ):
-        """Arguments of the two ``cell_pairs`` passes and a launcher (shared with the profile)."""
+        """The row pointer and count buffers of the two ``cell_pairs`` passes and their launcher
+        (benchmarks/profile_neighbors.py times the pieces through it)."""
         n, dim = int(x.shape[0]), int(x.shape[1])
         xs = cp.ascontiguousarray(cp.asarray(x, dtype=cp.float64)[order])
         order32 = order.astype(cp.int32)
@@ -525,47 +524,7 @@ class CupyBackend(Backend):
             oi, oj, orr = out if out is not None else (dummy_i, dummy_i, dummy_r)
             kern((blocks,), (threads,), (*args, cp.int32(fill), offsets, counts, oi, oj, orr))
 
-        return args, offsets, counts, launch
-
-    def cell_pairs_profile(
-        self,
-        x: Any,
-        order: Any,
-        sorted_keys: Any,
-        strides: list[int],
-        radius: float,
-        split: int,
-        lo: Any,
-        table: Any = None,
-        repeat: int = 5,
-    ) -> dict[str, float]:
-        """Median milliseconds of the pieces of :meth:`cell_pairs` (benchmarks/profile_neighbors.py)."""
-        import statistics
-        import time
-
-        def ms(fn: Any) -> float:
-            fn()
-            t = []
-            for _ in range(repeat):
-                cp.cuda.Device().synchronize()
-                t0 = time.perf_counter()
-                fn()
-                cp.cuda.Device().synchronize()
-                t.append((time.perf_counter() - t0) * 1e3)
-            return statistics.median(t)
-
-        setup = (x, order, sorted_keys, strides, radius, split, lo, table)
-        _, offsets, counts, launch = self._pair_launch(*setup)
-        out = {"setup (gather, casts)": ms(lambda: self._pair_launch(*setup))}
-        out["count pass"] = ms(lambda: launch(0, offsets, counts, None))
-        out["scan + host sync"] = ms(lambda: (cp.cumsum(counts, out=offsets[1:]), int(offsets[-1].get())))
-        m = int(offsets[-1].get())
-        bufs = (cp.empty(m, dtype=cp.int32), cp.empty(m, dtype=cp.int32), cp.empty(m, dtype=cp.float64))
-        out["allocate outputs"] = ms(
-            lambda: (cp.empty(m, dtype=cp.int32), cp.empty(m, dtype=cp.int32), cp.empty(m, dtype=cp.float64))
-        )
-        out["fill pass"] = ms(lambda: launch(1, offsets, counts, bufs))
-        return out
+        return offsets, counts, launch
 
     def memory_info(self) -> dict[str, float]:
         pool = cp.get_default_memory_pool()
