@@ -158,11 +158,22 @@ def run(shape: str, args, extra) -> tuple[Simulation, list, float, np.ndarray]:
 
 
 def maxima_period(t: np.ndarray, y: np.ndarray) -> tuple[float, list[float]]:
-    """Mean spacing of the local maxima of y (smoothed over ~1/60 of the record)."""
+    """Mean spacing of the interior local maxima of y: y smoothed over ~1/60 of the record, a
+    maximum being the largest value within +-1/12 of the record (+-T/4 over three periods, so
+    that the jitter of a surface particle cannot split one crest into two), and none taken at
+    the record's ends. (Until session 7 the start counted as a maximum: the smoothing moved the
+    drop's initial crest, t = 0, to t ~ 0.05-0.1 T, and this shortened the period from the
+    x-extent by 5%, e.g. 0.948 instead of 1.000 T for the 2D drop at R/l0 = 10.) NaN if fewer
+    than two maxima."""
     k = max(1, len(y) // 60)
     ys = np.convolve(y, np.ones(k) / k, mode="same")
-    peaks = [i for i in range(k, len(ys) - k) if ys[i] == ys[i - k : i + k + 1].max()]
-    per = float(np.mean(np.diff(t[peaks]))) if len(peaks) >= 3 else float("nan")
+    w = max(k, len(y) // 12)
+    peaks = [
+        i
+        for i in range(k, len(ys) - k)
+        if ys[i] == ys[max(0, i - w) : i + w + 1].max() and i - w > 0 and i + w < len(ys) - 1
+    ]
+    per = float(np.mean(np.diff(t[peaks]))) if len(peaks) >= 2 else float("nan")
     return per, t[peaks].tolist()
 
 
