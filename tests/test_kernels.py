@@ -223,22 +223,8 @@ def test_fused_cg_loop_equals_plain_loop(fast):
     surface = bk.xp.zeros(n, dtype=bool)
     surface[:40] = True
     n_star = bk.xp.asarray(np.random.default_rng(1).normal(30.0, 1.0, n))
-    sysm = ppe_system(
-        bk,
-        pairs.i,
-        pairs.j,
-        w,
-        n_star,
-        surface,
-        n0_lap=n0_lap,
-        lam=lam,
-        n0=30.0,
-        dim=3,
-        dt=1e-3,
-        rho=1000.0,
-        alpha=0.0,
-        relax=0.2,
-    )
+    const = dict(n0_lap=n0_lap, lam=lam, n0=30.0, dim=3, dt=1e-3, rho=1000.0, alpha=0.0, relax=0.2)
+    sysm = ppe_system(bk, pairs.i, pairs.j, w, n_star, surface, **const)
     base = get_solver("pcg-jacobi", fused=False, check_every=1).solve(bk, sysm.A, sysm.b, rtol=1e-9)
     assert base.converged and base.iterations > 8
     for every in (1, 4, 16):
@@ -250,30 +236,15 @@ def test_fused_cg_loop_equals_plain_loop(fast):
         assert plain.iterations % every == 0 and plain.iterations >= base.iterations
         assert fused.iterations == base.iterations
         close(fused.x, base.x, bk, rtol=1e-9, atol=1e-12)
-    # the same through the matrix-free PPE operator, whose SpMV + dot also stops on the device
-    op = ppe_operator(
-        bk,
-        xd,
-        pairs,
-        0,
-        n_star,
-        surface,
-        re=3.1,
-        rmin=R_MIN,
-        n0_lap=n0_lap,
-        lam=lam,
-        n0=30.0,
-        dim=3,
-        dt=1e-3,
-        rho=1000.0,
-        alpha=0.0,
-        relax=0.2,
-    )
-    one = get_solver("pcg-jacobi", fused=False, check_every=1).solve(bk, op.A, op.b, rtol=1e-9)
-    for every in (1, 16):
-        res = get_solver("pcg-jacobi", fused=True, check_every=every).solve(bk, op.A, op.b, rtol=1e-9)
-        assert res.converged and res.iterations == one.iterations
-        close(res.x, one.x, bk, rtol=1e-9, atol=1e-12)
+    # the same through the PPE operator, stored and matrix-free, whose SpMV + dot kernel also
+    # stops on the device
+    for values in ("float64", "free"):
+        op = ppe_operator(bk, xd, pairs, 0, n_star, surface, re=3.1, rmin=R_MIN, values=values, **const)
+        one = get_solver("pcg-jacobi", fused=False, check_every=1).solve(bk, op.A, op.b, rtol=1e-9)
+        for every in (1, 16):
+            res = get_solver("pcg-jacobi", fused=True, check_every=every).solve(bk, op.A, op.b, rtol=1e-9)
+            assert res.converged and res.iterations == one.iterations
+            close(res.x, one.x, bk, rtol=1e-9, atol=1e-12)
     # plain CG (no preconditioner) through the same fused loop
     a = get_solver("pcg-jacobi", preconditioner=None, fused=True).solve(bk, sysm.A, sysm.b, rtol=1e-9)
     b = get_solver("pcg-jacobi", preconditioner=None, fused=False).solve(bk, sysm.A, sysm.b, rtol=1e-9)
