@@ -189,7 +189,7 @@ NUMERICS = {
         None,
         float,
         "factor on the capillary limit sqrt(rho l0^3 / (2 pi sigma)) (default: 0.5, or 0.25 with "
-        "csf_form=stress, whose drop needs the shorter step)",
+        "surface_tension_model=csf csf_form=stress, whose drop needs the shorter step)",
         check=positive,
         optional=True,
     ),
