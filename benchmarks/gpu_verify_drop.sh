@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# One device call owed since session 7 (no machine could be had then), about 350 s:
+#  1. the stress-CSF drop at R/l0 = 10 on cupy at capillary_safety 0.25 (square, circle, ellipse,
+#     side by side, DROP_S s at most) while the kernel, neighbour, solver and step tests run on
+#     cupy (they prove the device-side CG stop of cc764cf);
+#  2. then the 547k jets step of this tree against .perf/base (421821c), same machine, one call.
+# Prepare here (git-ignored):
+#   rm -rf .perf/base && mkdir -p .perf/base && git archive 421821c | tar x -C .perf/base && echo "base 421821c" > .perf/base/.label
+#   echo "new $(git rev-parse --short HEAD)" > .label
+# and through the device tool: carry [".whl", ".perf", ".label"], run  bash benchmarks/gpu_verify_drop.sh
+# Back: $OUT/k (kernel tests), $OUT/drop.tgz (JSONs and logs), $OUT/c (the step times).
+export PYTHONUNBUFFERED=1; T0=$(date +%s); O=$OUT; mkdir -p /tmp/drop
+S="--set surface_tension_model=csf --set csf_form=stress --set capillary_safety=0.25"
+for sh in square circle ellipse; do PYTHONPATH=$PWD timeout ${DROP_S:-200} python3 scripts/validation/droplet.py --backend cupy --resolution 10 --only $sh --periods 3 $S --out /tmp/drop > /tmp/drop/r10_$sh.log 2>&1 & done
+OUT=$O/k KERNELS=1 COMPARE=0 BUDGET=0 KTEST_TIMEOUT=150 bash benchmarks/verify_then_study.sh 2>&1 | tail -12
+wait; echo "drops done $(( $(date +%s) - T0 )) s"; for f in /tmp/drop/*.log; do echo "== $f"; grep -E "ratio|pressure|ejected|drift|wall_seconds|steps" $f | head -12; done
+tar czf $O/drop.tgz -C /tmp drop
+OUT=$O/c KERNELS=0 COMPARE=1 F32=0 BUDGET=0 bash benchmarks/verify_then_study.sh 2>&1 | tail -20
+echo "total $(( $(date +%s) - T0 )) s"
