@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# One device call owed since session 7 (no machine could be had then), about 350 s:
+# One device call owed since session 7 (no machine could be had then), about 400 s:
 #  1. the stress-CSF drop at R/l0 = 10 on cupy at capillary_safety 0.25 (square, circle, ellipse,
 #     side by side, DROP_S s at most) while the kernel, neighbour, solver and step tests run on
 #     cupy (they prove the device-side CG stop of cc764cf);
-#  2. then the 547k jets step of this tree against .perf/base (421821c), same machine, one call.
+#  2. then the 547k jets step of this tree against .perf/base (421821c), same machine, and this
+#     tree at rtol 1e-6 (its CG iterations: RESULTS, "the potential drop's scatter band").
 # Prepare here (git-ignored):
 #   rm -rf .perf/base && mkdir -p .perf/base && git archive 421821c | tar x -C .perf/base && echo "base 421821c" > .perf/base/.label
 #   echo "new $(git rev-parse --short HEAD)" > .label
@@ -15,5 +16,5 @@ for sh in square circle ellipse; do PYTHONPATH=$PWD timeout ${DROP_S:-200} pytho
 OUT=$O/k KERNELS=1 COMPARE=0 BUDGET=0 KTEST_TIMEOUT=150 bash benchmarks/verify_then_study.sh 2>&1 | tail -12
 wait; echo "drops done $(( $(date +%s) - T0 )) s"; for f in /tmp/drop/*.log; do echo "== $f"; grep -E "ratio|pressure|ejected|drift|wall_seconds|steps" $f | head -12; done
 tar czf $O/drop.tgz -C /tmp drop
-OUT=$O/c KERNELS=0 COMPARE=1 F32=0 BUDGET=0 bash benchmarks/verify_then_study.sh 2>&1 | tail -20
+OUT=$O/c KERNELS=0 COMPARE=1 F32=1 F_SET=rtol=1e-6 BUDGET=0 bash benchmarks/verify_then_study.sh 2>&1 | tail -20
 echo "total $(( $(date +%s) - T0 )) s"

@@ -14,7 +14,7 @@
 # sharing the GPU (default 2);
 # cases completed in an earlier call and carried back as .carry_study/ are skipped;
 # a failing kernel test makes it run from .perf/base instead. Everything comes back under $OUT
-# COMPARE=0 skips the two timing stages (F32=0 only the float32 one); TESTS_UNTIL=S runs the whole cupy suite after the study
+# COMPARE=0 skips the two timing stages (F32=0 only the second: this tree with F_SET, default ppe_values=float32); TESTS_UNTIL=S runs the whole cupy suite after the study
 # until S seconds from the start. (a/ kernels, c/ compare, f/ the float32-values step, b/ the sweep log and study.tgz without particles.h5).
 set -u
 T0=$(date +%s); O=$OUT
@@ -30,10 +30,10 @@ OUT=$O/c STAGES=compare COMPARE_DIR=$PWD/.perf/base CMP_TESTS=0 CMP_TIMEOUT=${CM
   CMP_ARGS='--case impinging-jets:preset=paper,jet_length=0.045 --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15' \
   bash benchmarks/gpu_run.sh > /tmp/c.log 2>&1
 grep -v "^-r\|^total\|^d" /tmp/c.log | tail -14
-# this tree only: the same case with the float32 PPE values (the matrix-free product was timed
+# this tree only: the same case with F_SET (default the float32 PPE values; the matrix-free product was timed
 # in session 6: twice as slow, so it is no longer run here)
 J=impinging-jets:preset=paper,jet_length=0.045
-[ "${F32:-1}" = 1 ] && OUT=$O/f STAGES=steps STEP_TIMEOUT=${F32_TIMEOUT:-90} STEP_ARGS="--case $J,ppe_values=float32 \
+[ "${F32:-1}" = 1 ] && OUT=$O/f STAGES=steps STEP_TIMEOUT=${F32_TIMEOUT:-90} STEP_ARGS="--case $J,${F_SET:-ppe_values=float32} \
   --backends cupy --solvers pcg-jacobi --steps 8 --warmup 15 --label opt-$(cat .label 2>/dev/null | tr ' ' -)" \
   bash benchmarks/gpu_run.sh > /tmp/f.log 2>&1
 grep -v "^-r\|^total\|^d" /tmp/f.log | tail -6
