@@ -130,7 +130,7 @@ class JacobiPCG(Solver):
         state = ws["state"]  # {good, running, iterations}, kept on the device by cg_update
         # an operator's SpMV also gives p . Ap; a library matrix needs a separate dot
         matvec_dot = getattr(A, "matvec_dot", None)
-        it = 0
+        it = done = 0
         while it < maxiter:
             if matvec_dot is not None:
                 pAp = matvec_dot(p, Ap, ws)
@@ -144,21 +144,26 @@ class JacobiPCG(Solver):
             rz = rz_new
             it += 1
             if it % every == 0 or it == maxiter:
-                rr, good, _, done = backend.scalars_to_host(ws["rr"], state[0], state[1], state[2])
-                if rr <= threshold:
-                    return Outcome(x, int(done), True)
-                if not good or not math.isfinite(rr):
-                    return Outcome(x, int(done), False)
-        return Outcome(x, int(backend.scalars_to_host(state[2])[0]), False)
+                # the iterations that ran, not those launched: the device stopped at the first
+                # that met the tolerance
+                rr, good, done = backend.scalars_to_host(ws["rr"], state[0], state[2])
+                verdict = _judge(rr, good, threshold)
+                if verdict is not None:
+                    return Outcome(x, int(done), verdict)
+        return Outcome(x, int(done), False)
 
 
 def _verdict(backend: Any, rr: Any, ok: Any, threshold: float) -> bool | None:
-    """One host check of the loop: True converged (r.r <= threshold), False broken down or
-    non-finite, None go on. ``rr`` and the breakdown flag ``ok`` arrive in one transfer."""
-    rr_host, ok_host = backend.scalars_to_host(rr, ok)
-    if rr_host <= threshold:
+    """One host check of the loop (:func:`_judge`); ``rr`` and the breakdown flag ``ok``
+    arrive in one transfer."""
+    return _judge(*backend.scalars_to_host(rr, ok), threshold)
+
+
+def _judge(rr: float, ok: float, threshold: float) -> bool | None:
+    """True converged (r.r <= threshold), False broken down or non-finite, None go on."""
+    if rr <= threshold:
         return True
-    if not ok_host or not math.isfinite(rr_host):
+    if not ok or not math.isfinite(rr):
         return False
     return None
 
