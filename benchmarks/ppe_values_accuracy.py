@@ -24,16 +24,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts" / "valida
 
 import dam_break  # noqa: E402
 import hydrostatic  # noqa: E402
-
-from mpscupy.backends.numpy_backend import NumpyBackend  # noqa: E402
-from mpscupy.backends.xp_kernels import XpKernels  # noqa: E402
+from droplet import backend_for  # noqa: E402
 
 
-def fused_numpy() -> NumpyBackend:
+def fused_numpy():
     """A numpy backend that takes the fused-kernel path (XpKernels), where ppe_values acts."""
-    bk = NumpyBackend()
-    bk.kernels = XpKernels(bk)
-    return bk
+    return backend_for("numpy-fused")
 
 
 def main() -> None:

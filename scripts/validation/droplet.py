@@ -168,11 +168,8 @@ def maxima_period(t: np.ndarray, y: np.ndarray) -> tuple[float, list[float]]:
     k = max(1, len(y) // 60)
     ys = np.convolve(y, np.ones(k) / k, mode="same")
     w = max(k, len(y) // 12)
-    peaks = [
-        i
-        for i in range(k, len(ys) - k)
-        if ys[i] == ys[max(0, i - w) : i + w + 1].max() and i - w > 0 and i + w < len(ys) - 1
-    ]
+    # only maxima whose whole +-w window lies inside the record
+    peaks = [i for i in range(w + 1, len(ys) - w - 1) if ys[i] == ys[i - w : i + w + 1].max()]
     per = float(np.mean(np.diff(t[peaks]))) if len(peaks) >= 2 else float("nan")
     return per, t[peaks].tolist()
 
