@@ -79,9 +79,16 @@ def _cell_table(backend: Backend, sorted_keys: Any, dims: list[int], n: int) -> 
     if n_cells > 32 * n + (1 << 22):
         return None
     xp = backend.xp
-    table = xp.zeros(n_cells + 1, dtype=xp.int32)
-    table[1:] = xp.cumsum(xp.bincount(sorted_keys, minlength=n_cells))
-    return table
+    if backend.name == "numpy":
+        # one pass over the keys and one over the cells: the fastest way on a CPU
+        table = xp.zeros(n_cells + 1, dtype=xp.int32)
+        table[1:] = xp.cumsum(xp.bincount(sorted_keys, minlength=n_cells))
+        return table
+    # On the GPU bincount's atomics serialise where many particles share a cell (about 47 in the
+    # jets at cell_split 1: 0.97 ms at 547k particles, session 6); a binary search per cell for its
+    # first slot writes the same table without atomics.
+    cells = xp.arange(n_cells + 1, dtype=sorted_keys.dtype)
+    return xp.searchsorted(sorted_keys, cells, side="left").astype(xp.int32)
 
 
 def _empty(backend: Backend, n: int, radius: float, dtype: Any) -> Pairs:

@@ -1,3 +1,5 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -61,6 +63,23 @@ def test_lattice_and_cell_boundaries(backend, dim, split):
     # diagonal neighbours at sqrt(2) and sqrt(3) spacing sit at the corner rows' reach
     p = check(backend, g, np.sqrt(2.0) + 1e-9, cell_split=split)
     assert len(p) == 2 * dim * 5 * 6 ** (dim - 1) + (4 * 5 * 5 if dim == 2 else 3 * 4 * 5 * 5 * 6)
+
+
+def test_cell_table_is_each_cells_first_slot(backend):
+    # crowded cells, empty runs, an empty first and last cell: table[c] = number of keys below c
+    # (bincount + cumsum on numpy, a binary search per cell on the GPU)
+    from mpscupy.neighbors import _cell_table
+
+    rng = np.random.default_rng(11)
+    keys = np.sort(np.concatenate([rng.integers(3, 40, 500), np.full(60, 17), [55, 55, 58]]))
+    dims = [8, 8]
+    table = backend.to_host(_cell_table(backend, backend.asarray(keys), dims, len(keys)))
+    assert table.dtype == np.int32 and table.shape == (65,)
+    expected = [(keys < c).sum() for c in range(65)]
+    np.testing.assert_array_equal(table, expected)
+    # the GPU's branch (binary searches) on the host's arrays, so the CPU suite checks it too
+    gpu_like = SimpleNamespace(name="gpu-like", xp=np)
+    np.testing.assert_array_equal(_cell_table(gpu_like, keys, dims, len(keys)), expected)
 
 
 @pytest.mark.parametrize("split", [1, 2])
