@@ -11,6 +11,7 @@
 #   rm -rf .perf/base && mkdir -p .perf/base && git archive 421821c | tar x -C .perf/base && echo "base 421821c" > .perf/base/.label
 #   echo "new $(git rev-parse --short HEAD)" > .label
 # and through the device tool: carry [".whl", ".perf", ".label"], run  bash benchmarks/gpu_verify_drop.sh
+# Shorter (a low budget): F32=0 skips the rtol 1e-6 timing, PROFILE=0 the neighbour pieces, DROP_S=120 caps the drops.
 # Back: $OUT/k (kernel tests), $OUT/drop.tgz (JSONs and logs), $OUT/c (the step times), $OUT/n (neighbours).
 export PYTHONUNBUFFERED=1; T0=$(date +%s); O=$OUT; mkdir -p /tmp/drop
 S="--set surface_tension_model=csf --set csf_form=stress --set capillary_safety=0.25"
@@ -18,8 +19,8 @@ for sh in square circle ellipse; do PYTHONPATH=$PWD timeout ${DROP_S:-200} pytho
 OUT=$O/k KERNELS=1 COMPARE=0 BUDGET=0 KTEST_TIMEOUT=150 bash benchmarks/verify_then_study.sh 2>&1 | tail -12
 wait; echo "drops done $(( $(date +%s) - T0 )) s"; for f in /tmp/drop/*.log; do echo "== $f"; grep -E "ratio|pressure|ejected|drift|wall_seconds|steps" $f | head -12; done
 tar czf $O/drop.tgz -C /tmp drop
-OUT=$O/c KERNELS=0 COMPARE=1 F32=1 F_SET=rtol=1e-6 BUDGET=0 bash benchmarks/verify_then_study.sh 2>&1 | tail -20
+OUT=$O/c KERNELS=0 COMPARE=1 F32=${F32:-1} F_SET=rtol=1e-6 BUDGET=0 bash benchmarks/verify_then_study.sh 2>&1 | tail -20
 # the neighbour stage piece by piece, both cell sizes, the cell table by binary searches and by bincount
-mkdir -p $O/n; PYTHONPATH=/tmp/site:$PWD timeout 100 python3 benchmarks/profile_neighbors.py --case impinging-jets:preset=paper,jet_length=0.045 \
+[ "${PROFILE:-1}" = 1 ] && mkdir -p $O/n && PYTHONPATH=/tmp/site:$PWD timeout 100 python3 benchmarks/profile_neighbors.py --case impinging-jets:preset=paper,jet_length=0.045 \
   --backend cupy --csv $O/n/neighbors_profile.csv 2>&1 | tee $O/n/profile.log | tail -32
 echo "total $(( $(date +%s) - T0 )) s"
