@@ -19,7 +19,7 @@
 set -u
 T0=$(date +%s); O=$OUT
 if [ "${KERNELS:-1}" = 1 ]; then
-  OUT=$O/a STAGES=kernels KTEST_TIMEOUT=100 bash benchmarks/gpu_run.sh > /tmp/a.log 2>&1
+  OUT=$O/a STAGES=kernels KTEST_TIMEOUT=${KTEST_TIMEOUT:-100} bash benchmarks/gpu_run.sh > /tmp/a.log 2>&1
   grep -v "^-r\|^total\|^d" /tmp/a.log | tail -8; cp /tmp/gpu-work/pytest_kernels.log /tmp/k.log
 else
   : > /tmp/k.log  # KERNELS=0: this tree's kernels passed in an earlier call
