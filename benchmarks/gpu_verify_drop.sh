@@ -13,11 +13,11 @@
 # and through the device tool: carry [".whl", ".perf", ".label"], run  bash benchmarks/gpu_verify_drop.sh
 # STUDY_CASE="--vary theta=50 --vary velocity=12.75" (carry .carry_study too) runs one d/l0 = 20 case beside step 1
 #   (then give KTEST_TIMEOUT=200: the tests share the GPU with it).
-# Shorter (a low budget): F32=0 skips the rtol 1e-6 timing, PROFILE=0 the neighbour pieces, DROP_S=120 caps the drops.
+# Shorter (a low budget): F32=0 skips the rtol 1e-6 timing, PROFILE=0 the neighbour pieces, DROP_S caps the drops (s), DROP_PERIODS their length (default 3).
 # Back: $OUT/k (kernel tests), $OUT/drop.tgz (JSONs and logs), $OUT/c (the step times), $OUT/n (neighbours).
 export PYTHONUNBUFFERED=1; T0=$(date +%s); O=$OUT; mkdir -p /tmp/drop
 S="--set surface_tension_model=csf --set csf_form=stress --set capillary_safety=0.25"
-for sh in square circle ellipse; do PYTHONPATH=$PWD timeout ${DROP_S:-200} python3 scripts/validation/droplet.py --backend cupy --resolution 10 --only $sh --periods 3 $S --out /tmp/drop > /tmp/drop/r10_$sh.log 2>&1 & done
+for sh in square circle ellipse; do PYTHONPATH=$PWD timeout ${DROP_S:-200} python3 scripts/validation/droplet.py --backend cupy --resolution 10 --only $sh --periods ${DROP_PERIODS:-3} $S --out /tmp/drop > /tmp/drop/r10_$sh.log 2>&1 & done
 if [ -n "${STUDY_CASE:-}" ]; then
   # one study case at d/l0 = 20 beside the tests and drops (its wheels in their own folder, since
   # the stages below reinstall /tmp/site); it must end before the timings, which run alone
