@@ -33,8 +33,8 @@ tar czf $O/drop.tgz -C /tmp drop
 OUT=$O/c KERNELS=0 COMPARE=1 F32=${F32:-1} F_SET=rtol=1e-6 BUDGET=0 bash benchmarks/verify_then_study.sh 2>&1 | tail -20
 [ -n "${STUDY_CASE:-}" ] && tail -12 $O/b/sweep.log
 # the neighbour stage piece by piece, both cell sizes, the cell table by binary searches and by
-# bincount, in what is left of the call's 600 s
-left=$(( 575 - ($(date +%s) - T0) )); [ $left -gt 100 ] && left=100; [ $left -lt 40 ] && PROFILE=0
+# bincount, in what is left of the call (CALL_S, default 575 s of the 600)
+left=$(( ${CALL_S:-575} - ($(date +%s) - T0) )); [ $left -gt 100 ] && left=100; [ $left -lt 40 ] && PROFILE=0
 [ "${PROFILE:-1}" = 1 ] && mkdir -p $O/n && PYTHONPATH=/tmp/site:$PWD timeout $left python3 benchmarks/profile_neighbors.py --case impinging-jets:preset=paper,jet_length=0.045 \
   --backend cupy --csv $O/n/neighbors_profile.csv 2>&1 | tee $O/n/profile.log | tail -32
 echo "total $(( $(date +%s) - T0 )) s"
