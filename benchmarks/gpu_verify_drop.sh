@@ -13,7 +13,8 @@
 # and through the device tool: carry [".whl", ".perf", ".label"], run  bash benchmarks/gpu_verify_drop.sh
 # STUDY_CASE="--vary theta=50 --vary velocity=12.75" (carry .carry_study too) runs one d/l0 = 20 case beside step 1
 #   (then give KTEST_TIMEOUT=200: the tests share the GPU with it).
-# Shorter (a low budget): F32=0 skips the rtol 1e-6 timing, PROFILE=0 the neighbour pieces, DROP_S caps the drops (s), DROP_PERIODS their length (default 3).
+# Shorter (a low budget): F32=0 skips the rtol 1e-6 timing, PROFILE=0 the neighbour pieces, DROP_S caps the drops (s), DROP_PERIODS their length (default 3),
+#   COMPARE_UNTIL=S skips the timings if step 1 ended after S s.
 # Back: $OUT/k (kernel tests), $OUT/drop.tgz (JSONs and logs), $OUT/c (the step times), $OUT/n (neighbours).
 export PYTHONUNBUFFERED=1; T0=$(date +%s); O=$OUT; mkdir -p /tmp/drop
 S="--set surface_tension_model=csf --set csf_form=stress --set capillary_safety=0.25"
@@ -30,7 +31,9 @@ fi
 OUT=$O/k KERNELS=1 COMPARE=0 BUDGET=0 KTEST_TIMEOUT=${KTEST_TIMEOUT:-150} bash benchmarks/verify_then_study.sh 2>&1 | tail -12
 wait; echo "drops done $(( $(date +%s) - T0 )) s"; for f in /tmp/drop/*.log; do echo "== $f"; grep -E "ratio|pressure|ejected|drift|wall_seconds|steps" $f | head -12; done
 tar czf $O/drop.tgz -C /tmp drop
+if [ $(( $(date +%s) - T0 )) -gt ${COMPARE_UNTIL:-1000} ]; then echo "no time left for the timings"; else
 OUT=$O/c KERNELS=0 COMPARE=1 F32=${F32:-1} F_SET=rtol=1e-6 BUDGET=0 bash benchmarks/verify_then_study.sh 2>&1 | tail -20
+fi
 [ -n "${STUDY_CASE:-}" ] && tail -12 $O/b/sweep.log
 # the neighbour stage piece by piece, both cell sizes, the cell table by binary searches and by
 # bincount, in what is left of the call (CALL_S, default 575 s of the 600)
