@@ -132,7 +132,7 @@ def main() -> None:
         order = xp.argsort(key)
         sk = key[order]
         if hasattr(bk, "_pair_launch"):
-            from mpscupy.neighbors import _cell_table
+            from mpscupy.neighbors import _cell_table, cell_table_by_count
 
             table = _cell_table(bk, sk, dims, n)
             print(f"  cells {int(np.prod(dims)):,} ({'tabulated' if table is not None else 'searched'})")
@@ -140,15 +140,12 @@ def main() -> None:
                 f"  cell table {tag}",
                 _median_ms(bk, lambda sk=sk, d=dims: _cell_table(bk, sk, d, n), args.repeat),
             )
+            # session 6's table (bincount + cumsum), timed beside the binary searches that replaced it
             n_cells = int(np.prod(dims))
-
-            def by_bincount(sk=sk, n_cells=n_cells):
-                # session 6's table (bincount + cumsum), timed beside the binary searches that replaced it
-                t = xp.zeros(n_cells + 1, dtype=xp.int32)
-                t[1:] = xp.cumsum(xp.bincount(sk, minlength=n_cells))
-                return t
-
-            record(f"  cell table by bincount {tag}", _median_ms(bk, by_bincount, args.repeat))
+            record(
+                f"  cell table by bincount {tag}",
+                _median_ms(bk, lambda sk=sk, m=n_cells: cell_table_by_count(xp, sk, m), args.repeat),
+            )
             for piece, ms in pair_pass_pieces(
                 bk, (x, order, sk, strides, radius, split, lo_h, table), args.repeat
             ):

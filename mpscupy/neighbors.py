@@ -78,15 +78,22 @@ def _cell_table(backend: Backend, sorted_keys: Any, dims: list[int], n: int) -> 
     n_cells = int(np.prod(np.asarray(dims, dtype=np.float64)))
     if n_cells > 32 * n + (1 << 22):
         return None
-    xp = backend.xp
-    if backend.name == "numpy":
-        # one pass over the keys and one over the cells: the fastest way on a CPU
-        table = xp.zeros(n_cells + 1, dtype=xp.int32)
-        table[1:] = xp.cumsum(xp.bincount(sorted_keys, minlength=n_cells))
-        return table
-    # On the GPU bincount's atomics serialise where many particles share a cell (about 47 in the
-    # jets at cell_split 1: 0.97 ms at 547k particles, session 6); a binary search per cell for its
-    # first slot writes the same table without atomics.
+    # one pass over the keys and one over the cells is the fastest way on a CPU; on the GPU
+    # bincount's atomics serialise where many particles share a cell (about 47 in the jets at
+    # cell_split 1: 0.97 ms at 547k particles, session 6)
+    build = cell_table_by_count if backend.name == "numpy" else cell_table_by_search
+    return build(backend.xp, sorted_keys, n_cells)
+
+
+def cell_table_by_count(xp: Any, sorted_keys: Any, n_cells: int) -> Any:
+    """Each cell's first sorted slot (int32, n_cells + 1) from the keys' counts (bincount + cumsum)."""
+    table = xp.zeros(n_cells + 1, dtype=xp.int32)
+    table[1:] = xp.cumsum(xp.bincount(sorted_keys, minlength=n_cells))
+    return table
+
+
+def cell_table_by_search(xp: Any, sorted_keys: Any, n_cells: int) -> Any:
+    """The same table by a binary search per cell for its first slot: no atomics."""
     cells = xp.arange(n_cells + 1, dtype=sorted_keys.dtype)
     return xp.searchsorted(sorted_keys, cells, side="left").astype(xp.int32)
 

@@ -1,5 +1,3 @@
-from types import SimpleNamespace
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -68,7 +66,7 @@ def test_lattice_and_cell_boundaries(backend, dim, split):
 def test_cell_table_is_each_cells_first_slot(backend):
     # crowded cells, empty runs, an empty first and last cell: table[c] = number of keys below c
     # (bincount + cumsum on numpy, a binary search per cell on the GPU)
-    from mpscupy.neighbors import _cell_table
+    from mpscupy.neighbors import _cell_table, cell_table_by_count, cell_table_by_search
 
     rng = np.random.default_rng(11)
     keys = np.sort(np.concatenate([rng.integers(3, 40, 500), np.full(60, 17), [55, 55, 58]]))
@@ -77,9 +75,9 @@ def test_cell_table_is_each_cells_first_slot(backend):
     assert table.dtype == np.int32 and table.shape == (65,)
     expected = [(keys < c).sum() for c in range(65)]
     np.testing.assert_array_equal(table, expected)
-    # the GPU's branch (binary searches) on the host's arrays, so the CPU suite checks it too
-    gpu_like = SimpleNamespace(name="gpu-like", xp=np)
-    np.testing.assert_array_equal(_cell_table(gpu_like, keys, dims, len(keys)), expected)
+    # both ways of building it on the host's arrays, so the CPU suite checks the GPU's too
+    for build in (cell_table_by_count, cell_table_by_search):
+        np.testing.assert_array_equal(build(np, keys, 64), expected)
 
 
 @pytest.mark.parametrize("split", [1, 2])
