@@ -23,10 +23,9 @@ if [ -n "${STUDY_CASE:-}" ]; then
   # one study case at d/l0 = 20 beside the tests and drops (its wheels in their own folder, since
   # the stages below reinstall /tmp/site); it must end before the timings, which run alone
   python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --target /tmp/site2 .whl/*.whl
-  mkdir -p /tmp/study $O/b; cp -rp .carry_study/. /tmp/study/ 2>/dev/null
+  source benchmarks/study_times.sh; mkdir -p /tmp/study $O/b; cp -rp .carry_study/. /tmp/study/ 2>/dev/null
   ( PYTHONPATH=/tmp/site2:$PWD timeout -s INT ${STUDY_S:-330} python3 -m mpscupy sweep impinging-jets $STUDY_CASE \
-      --set preset=paper --set l0=5e-05 --t-end 4.4e-3 --snapshot-every 2e-4 --from 2.4e-3 --scale-time 12.75 \
-      --backend cupy --workers 1 --out /tmp/study > $O/b/sweep.log 2>&1; tar czf $O/b/study.tgz --exclude="*.h5" -C /tmp study ) &
+      --set preset=paper --set l0=5e-05 $STUDY_TIMES --backend cupy --workers 1 --out /tmp/study > $O/b/sweep.log 2>&1; tar czf $O/b/study.tgz --exclude="*.h5" -C /tmp study ) &
 fi
 OUT=$O/k KERNELS=1 COMPARE=0 BUDGET=0 KTEST_TIMEOUT=${KTEST_TIMEOUT:-150} bash benchmarks/verify_then_study.sh 2>&1 | tail -12
 wait; echo "drops done $(( $(date +%s) - T0 )) s"; for f in /tmp/drop/*.log; do echo "== $f"; grep -E "ratio|pressure|ejected|drift|wall_seconds|steps" $f | head -12; done

@@ -18,6 +18,7 @@
 # until S seconds from the start. (a/ kernels, c/ compare, f/ the float32-values step, b/ the sweep log and study.tgz without particles.h5).
 set -u
 T0=$(date +%s); O=$OUT
+source benchmarks/study_times.sh
 if [ "${KERNELS:-1}" = 1 ]; then
   OUT=$O/a STAGES=kernels KTEST_TIMEOUT=${KTEST_TIMEOUT:-100} bash benchmarks/gpu_run.sh > /tmp/a.log 2>&1
   grep -v "^-r\|^total\|^d" /tmp/a.log | tail -8; cp /tmp/gpu-work/pytest_kernels.log /tmp/k.log
@@ -45,8 +46,8 @@ if [ $left -gt 100 ]; then
   mkdir -p $O/b /tmp/study
   if [ -d .carry_study ]; then cp -rp .carry_study/. /tmp/study/; fi
   ( cd $TREE && PYTHONPATH=/tmp/site:$TREE timeout -s INT $left python3 -m mpscupy sweep impinging-jets \
-      ${STUDY_VARY:---vary theta=60,90 --vary velocity=12.75} --set preset=paper --set l0=${STUDY_L0:-6.6667e-05} --t-end 4.4e-3 \
-      --snapshot-every 2e-4 --from 2.4e-3 --scale-time 12.75 --backend cupy --workers ${STUDY_WORKERS:-2} --out /tmp/study ) > $O/b/sweep.log 2>&1
+      ${STUDY_VARY:---vary theta=60,90 --vary velocity=12.75} --set preset=paper --set l0=${STUDY_L0:-6.6667e-05} $STUDY_TIMES \
+      --backend cupy --workers ${STUDY_WORKERS:-2} --out /tmp/study ) > $O/b/sweep.log 2>&1
   tail -12 $O/b/sweep.log
   for d in /tmp/study/theta-*; do [ $(( $(date +%s) - T0 )) -lt ${RENDER_UNTIL:-540} ] && [ -f $d/particles.h5 ] && PYTHONPATH=/tmp/site:$PWD timeout 40 python3 -m mpscupy render $d 2>&1 | tail -1; done
   tar czf $O/b/study.tgz --exclude="*.h5" -C /tmp study
