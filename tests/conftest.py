@@ -7,7 +7,12 @@ import pytest
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
-    parser.addoption("--backend", default="numpy", choices=["numpy", "cupy"], help="array backend to test")
+    parser.addoption(
+        "--backend",
+        default="numpy",
+        choices=["numpy", "cupy", "cuda-emu"],
+        help="array backend to test (cuda-emu: numpy with the CUDA kernels emulated on the CPU)",
+    )
 
 
 @pytest.fixture(scope="session")
@@ -15,10 +20,29 @@ def backend(request: pytest.FixtureRequest):
     from mpscupy.backends import BackendUnavailable, get_backend
 
     name = request.config.getoption("--backend")
+    if name == "cuda-emu":
+        return _emulated()
     try:
         return get_backend(name)
     except BackendUnavailable as exc:
         pytest.skip(f"backend {name} unavailable: {exc}")
+
+
+def _emulated():
+    from mpscupy.backends.cuda_emulator import available, emulated_backend
+
+    if not available():
+        pytest.skip("no C++ compiler here to emulate the CUDA kernels")
+    return emulated_backend()
+
+
+@pytest.fixture(scope="session")
+def cuda(backend):
+    """A backend with the CUDA kernels: the GPU's under ``--backend cupy``, else the same source
+    run by :mod:`mpscupy.backends.cuda_emulator` on NumPy arrays."""
+    if backend.kernels is not None and backend.kernels.name == "cuda":
+        return backend
+    return _emulated()
 
 
 @pytest.fixture(scope="session")

@@ -24,10 +24,16 @@ from mpscupy.ppe import PPEFreeOperator, free_surface, ppe_operator, ppe_system
 from mpscupy.solvers import get_solver
 
 
-@pytest.fixture(scope="module")
-def fast(backend):
-    """A backend whose ``kernels`` are set: CUDA on cupy, XpKernels on a private numpy backend."""
+@pytest.fixture(scope="module", params=["xp", "cuda"])
+def fast(request, backend):
+    """A backend whose ``kernels`` are set: "cuda", the CUDA kernels (the GPU's on cupy, else
+    emulated on the CPU); "xp", XpKernels on a private numpy backend (skipped where the
+    backend's own kernels are the CUDA ones)."""
+    if request.param == "cuda":
+        return request.getfixturevalue("cuda")
     if backend.kernels is not None:
+        if backend.kernels.name == "cuda":
+            pytest.skip("the backend's kernels are the CUDA ones: the cuda case")
         return backend
     bk = NumpyBackend()
     bk.kernels = XpKernels(bk)
@@ -354,11 +360,9 @@ def test_step_with_kernels_equals_xp_step(fast, scene, params):
         assert abs(d.min() - rep.min_distance) <= max(1e-3 * rep.min_distance, moved)
 
 
-def test_cuda_kernels_equal_xp_kernels(backend):
-    """Kernel by kernel, CUDA against the array expressions (GPU only)."""
-    if backend.kernels is None:
-        pytest.skip("the backend has no compiled kernels")
-    bk, ref = backend, XpKernels(backend)
+def test_cuda_kernels_equal_xp_kernels(cuda):
+    """Kernel by kernel, CUDA (on the GPU, or emulated) against the array expressions."""
+    bk, ref = cuda, XpKernels(cuda)
     x, u = blob(3, 7, seed=7, nb=30)
     xd, ud = bk.asarray(x), bk.asarray(u)
     pairs = find_pairs(xd, 3.6, bk)
@@ -409,16 +413,15 @@ def test_cuda_kernels_equal_xp_kernels(backend):
         close(sa[1], sb[1], bk)
 
 
-def test_cuda_reductions_on_a_device_filling_grid(backend):
+def test_cuda_reductions_on_a_device_filling_grid(cuda):
     """SpMV + dot and the CG update with their grid-wide sums where the launch is capped at
-    one wave of blocks that stride over the rows (GPU only: the small systems above fit
-    in one wave, so they do not reach the striding)."""
-    if backend.kernels is None:
-        pytest.skip("the backend has no compiled kernels")
-    bk, ref, xp = backend, XpKernels(backend), backend.xp
+    one wave of blocks that stride over the rows (the small systems above fit in one wave on
+    a GPU, so they do not reach the striding; the emulator's "device" has 2 SMs)."""
+    bk, ref, xp = cuda, XpKernels(cuda), cuda.xp
     k = bk.kernels
     rng = np.random.default_rng(11)
-    m, per = 40_000, 24  # m * 32 threads: more than one wave on any current GPU
+    gpu = bk.is_gpu
+    m, per = (40_000 if gpu else 1_000), 24  # m * 32 threads: more than one wave
     assert k._reduce_blocks(m * 32, 256) < k._blocks(m * 32, 256)
     offsets = bk.asarray(np.arange(m + 1, dtype=np.int64) * per)
     col = bk.asarray(rng.integers(0, m, size=m * per).astype(np.int32))
@@ -430,7 +433,7 @@ def test_cuda_reductions_on_a_device_filling_grid(backend):
     d = k.matvec_dot(offsets, col, val, diag, v, y, ws)
     close(y, ref.matvec(offsets, col, val, diag, v, xp.empty_like(v)), bk)
     close(d, xp.dot(v, y), bk)
-    n = 1_500_000
+    n = 1_500_000 if gpu else 20_000
     assert k._reduce_blocks(n, 256) < k._blocks(n, 256)
     ws = k.cg_workspace(n)
     p_, Ap, x0, r0, dv = (bk.asarray(rng.normal(size=n)) for _ in range(5))

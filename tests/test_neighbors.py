@@ -6,6 +6,17 @@ from hypothesis import strategies as st
 from mpscupy.neighbors import brute_force_pairs, find_pairs
 
 
+@pytest.fixture(params=["own", "cuda"])
+def searcher(request, backend):
+    """The suite's backend ("own"), and one whose compiled search is the CUDA ``cell_pairs``
+    kernel ("cuda": the GPU's under --backend cupy, where "own" is the same, else emulated)."""
+    if request.param == "own":
+        return backend
+    if getattr(backend.kernels, "name", None) == "cuda":
+        pytest.skip("the backend's search is the CUDA kernel: the own case")
+    return request.getfixturevalue("cuda")
+
+
 def pair_set(backend, p):
     return set(zip(backend.to_host(p.i).tolist(), backend.to_host(p.j).tolist()))
 
@@ -30,36 +41,39 @@ def check(backend, x, radius, **kw):
 
 @pytest.mark.parametrize("split", [1, 2, 3])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_random_points(backend, dim, split):
+def test_random_points(searcher, dim, split):
+    bk = searcher
     rng = np.random.default_rng(1 + dim)
     x = rng.random((700, dim))
-    check(backend, x, 0.13, cell_split=split)
+    check(bk, x, 0.13, cell_split=split)
 
 
 @pytest.mark.parametrize("split", [1, 2])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_clustered_points(backend, dim, split):
+def test_clustered_points(searcher, dim, split):
+    bk = searcher
     rng = np.random.default_rng(7)
     centres = rng.random((5, dim)) * 10
     x = np.concatenate([c + 0.05 * rng.standard_normal((120, dim)) for c in centres])
     # small chunks force the chunked path through dense cells
-    check(backend, x, 0.08, max_candidates=997, cell_split=split)
+    check(bk, x, 0.08, max_candidates=997, cell_split=split)
 
 
 @pytest.mark.parametrize("split", [1, 2, 3])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_lattice_and_cell_boundaries(backend, dim, split):
+def test_lattice_and_cell_boundaries(searcher, dim, split):
+    bk = searcher
     # lattice spacing equal to the radius (or a multiple of the cell edge radius / split)
     # puts points exactly on cell faces and exactly at distance radius (excluded: r < radius
     # is strict): the skipped rows out of reach must keep every pair at a hair under radius
     g = np.stack(np.meshgrid(*[np.arange(6.0)] * dim, indexing="ij"), -1).reshape(-1, dim)
-    p = check(backend, g, 1.0, cell_split=split)
+    p = check(bk, g, 1.0, cell_split=split)
     assert len(p) == 0
-    p = check(backend, g, 1.0 + 1e-9, cell_split=split)
+    p = check(bk, g, 1.0 + 1e-9, cell_split=split)
     assert len(p) == 2 * dim * 5 * 6 ** (dim - 1)
-    check(backend, g * 0.5, 1.05, cell_split=split)
+    check(bk, g * 0.5, 1.05, cell_split=split)
     # diagonal neighbours at sqrt(2) and sqrt(3) spacing sit at the corner rows' reach
-    p = check(backend, g, np.sqrt(2.0) + 1e-9, cell_split=split)
+    p = check(bk, g, np.sqrt(2.0) + 1e-9, cell_split=split)
     assert len(p) == 2 * dim * 5 * 6 ** (dim - 1) + (4 * 5 * 5 if dim == 2 else 3 * 4 * 5 * 5 * 6)
 
 
@@ -81,7 +95,8 @@ def test_cell_table_is_each_cells_first_slot(backend):
 
 
 @pytest.mark.parametrize("split", [1, 2])
-def test_sparse_domain_searches_the_rows(backend, split):
+def test_sparse_domain_searches_the_rows(searcher, split):
+    bk = searcher
     # two clusters 1e4 radii apart: a grid of about 1e12 cells is not tabulated, so the rows'
     # bounds come from the binary searches (the tabulated grid is what the other tests use)
     from mpscupy.neighbors import _cell_table
@@ -89,8 +104,8 @@ def test_sparse_domain_searches_the_rows(backend, split):
     rng = np.random.default_rng(5)
     x = np.concatenate([rng.random((150, 3)), 1e3 + rng.random((150, 3))])
     dims = [int(1e4 * split) + 3] * 3
-    assert _cell_table(backend, backend.xp.zeros(300, dtype=backend.xp.int64), dims, 300) is None
-    check(backend, x, 0.1, cell_split=split)
+    assert _cell_table(bk, bk.xp.zeros(300, dtype=bk.xp.int64), dims, 300) is None
+    check(bk, x, 0.1, cell_split=split)
 
 
 def test_empty_one_and_coincident(backend):
@@ -144,16 +159,17 @@ def test_hypothesis_matches_brute_force(n, dim, radius, scale, seed, split):
 
 @pytest.mark.parametrize("split", [1, 2])
 @pytest.mark.parametrize("dim", [2, 3])
-def test_fast_path_equals_xp_version(backend, dim, split):
-    # the backend's compiled path (k-d tree on numpy, a CUDA kernel on cupy) must give
+def test_fast_path_equals_xp_version(searcher, dim, split):
+    bk = searcher
+    # the compiled path (k-d tree on numpy, the CUDA kernel on cupy or emulated) must give
     # the same pairs as the portable xp code; the CUDA kernel even in the same order
     rng = np.random.default_rng(11)
     g = np.stack(np.meshgrid(*[np.arange(12.0)] * dim, indexing="ij"), -1).reshape(-1, dim)
-    x = backend.asarray(g + rng.uniform(-0.2, 0.2, g.shape))
-    a = find_pairs(x, 2.1, backend, method="auto", cell_split=split)
-    b = find_pairs(x, 2.1, backend, method="xp", cell_split=split)
-    assert pair_set(backend, a) == pair_set(backend, b)
-    np.testing.assert_array_equal(backend.to_host(a.indptr), backend.to_host(b.indptr))
-    if backend.name == "cupy":
-        np.testing.assert_array_equal(backend.to_host(a.j), backend.to_host(b.j))
-        np.testing.assert_allclose(backend.to_host(a.r), backend.to_host(b.r), rtol=1e-15)
+    x = bk.asarray(g + rng.uniform(-0.2, 0.2, g.shape))
+    a = find_pairs(x, 2.1, bk, method="auto", cell_split=split)
+    b = find_pairs(x, 2.1, bk, method="xp", cell_split=split)
+    assert pair_set(bk, a) == pair_set(bk, b)
+    np.testing.assert_array_equal(bk.to_host(a.indptr), bk.to_host(b.indptr))
+    if getattr(bk.kernels, "name", None) == "cuda":
+        np.testing.assert_array_equal(bk.to_host(a.j), bk.to_host(b.j))
+        np.testing.assert_allclose(bk.to_host(a.r), bk.to_host(b.r), rtol=1e-15)

@@ -1,0 +1,436 @@
+"""The launches of the CUDA kernels of :mod:`mpscupy.backends.cuda_source`, on any array module.
+
+:class:`CudaKernels` is what ``backend.kernels`` is on the GPU. It imports no cupy: the cupy
+backend gives it cupy and :class:`cupy.RawModule`, and the CPU tests give it numpy and
+:class:`~mpscupy.backends.cuda_emulator.EmulatedModule`, so that the same launches (grids,
+argument lists and types, the host-side scans between passes) run the same CUDA source in
+both places. Scalar arguments are numpy scalar types, which cupy shares.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from mpscupy.backends.cuda_source import KERNELS, PAIR_SOURCE, SOURCE
+
+_I32, _I64, _F64 = np.int32, np.int64, np.float64
+
+
+class CudaKernels:
+    """The fused MPS kernels of :mod:`mpscupy.backends.cuda_source`, with the interface of
+    :class:`mpscupy.backends.xp_kernels.XpKernels` (which the cupy tests compare them with).
+
+    One warp per particle row, the SpMV's included (8 warps a block: :meth:`_rows`), so that a
+    row's J, R and x[j] are read by adjacent lanes; the elementwise kernels one thread per
+    element. Arguments are made contiguous and of the kernel's exact types here, so callers
+    pass views freely.
+    """
+
+    name = "cuda"
+    threads = 256
+
+    def __init__(self, xp: Any, module: Callable[..., Any], multiprocessors: Callable[[], int]) -> None:
+        """``xp``: the array module (cupy; numpy under the emulator); ``module(code=, options=)``
+        compiles CUDA source (:class:`cupy.RawModule`, or
+        :class:`~mpscupy.backends.cuda_emulator.EmulatedModule`); ``multiprocessors()``: the
+        device's SM count, asked on first use (it sizes the grid-wide sums)."""
+        self.xp = xp
+        self._module = module
+        self._multiprocessors = multiprocessors
+        self._k: dict[str, Any] = {}
+        self._sm: int | None = None
+        self._pairs: Any = None
+
+    def _launch(
+        self, name: str, n: int, args: tuple, threads: int | None = None, blocks: int | None = None
+    ) -> None:
+        if not self._k:
+            # compiled on first use; no FMA contraction, so the kernels round as the xp
+            # expressions they replace
+            mod = self._module(code=SOURCE, options=("--fmad=false",))
+            self._k = {k: mod.get_function(k) for k in KERNELS}
+        t = threads or self.threads
+        self._k[name]((blocks or self._blocks(n, t),), (t,), args)
+
+    def _rows(self, name: str, rows: int, args: tuple) -> None:
+        """Launch a row kernel: 32 threads (a warp) per row, 256 a block."""
+        self._launch(name, rows * 32, args, threads=256)
+
+    def _c(self, a: Any, dtype: Any) -> Any:
+        return self.xp.ascontiguousarray(a, dtype=dtype)
+
+    def segment_min(self, index, values, out):  # noqa: ANN001, ANN201
+        """out[index] = min(out[index], values), float64, in place."""
+        m = int(values.shape[0])
+        args = (_I64(m), self._c(index, _I64), self._c(values, _F64), out)
+        self._launch("mps_segment_min", m, args, threads=256)
+        return out
+
+    def _pair_rows(self, name: str, fields: tuple, pairs: tuple, nb: int, nf: int, dim: int, *scalars: float):
+        """Launch a row kernel of signature (fields..., indptr, J, R, nb, nf, dim, scalars..., out)."""
+        out = self.xp.empty((nf, dim), dtype=_F64)
+        if nf:
+            indptr, J, R = pairs
+            args = (
+                *(self._c(f, _F64) for f in fields),
+                self._c(indptr, _I64),
+                self._c(J, _I32),
+                self._c(R, _F64),
+                _I32(nb),
+                _I64(nf),
+                _I32(dim),
+                *(_F64(v) for v in scalars),
+                out,
+            )
+            self._rows(name, nf, args)
+        return out
+
+    def viscosity(self, u, indptr, J, R, nb, nf, dim, re, rmin, coef):  # noqa: ANN001, ANN201
+        return self._pair_rows("mps_viscosity", (u,), (indptr, J, R), nb, nf, dim, re, rmin, coef)
+
+    def collision(self, x, u, indptr, J, nb, nf, dim, dist, coef):  # noqa: ANN001, ANN201
+        out = self.xp.empty((nf, dim), dtype=_F64)
+        if nf:
+            args = (
+                self._c(x, _F64),
+                self._c(u, _F64),
+                self._c(indptr, _I64),
+                self._c(J, _I32),
+                _I32(nb),
+                _I64(nf),
+                _I32(dim),
+                _F64(dist),
+                _F64(coef),
+                out,
+            )
+            self._rows("mps_collision", nf, args)
+        return out
+
+    def st_raw(self, x, indptr, J, R, nb, nf, dim, re, l0, scale):  # noqa: ANN001, ANN201
+        return self._pair_rows("mps_st_raw", (x,), (indptr, J, R), nb, nf, dim, re, l0, scale)
+
+    def st_smooth(self, f, x, indptr, J, R, nb, nf, dim, re, re_s, rmin, coef):  # noqa: ANN001, ANN201
+        return self._pair_rows("mps_st_smooth", (f, x), (indptr, J, R), nb, nf, dim, re, re_s, rmin, coef)
+
+    def density(self, x, indptr, J, row0, m, dim, re, rmin):  # noqa: ANN001, ANN201
+        out = self.xp.empty(m, dtype=_F64)
+        if m:
+            args = (
+                self._c(x, _F64),
+                self._c(indptr, _I64),
+                self._c(J, _I32),
+                _I32(row0),
+                _I64(m),
+                _I32(dim),
+                _F64(re),
+                _F64(rmin),
+                out,
+            )
+            self._rows("mps_density", m, args)
+        return out
+
+    def ppe_build(
+        self,
+        x,
+        indptr,
+        J,
+        row0,
+        m,
+        dim,
+        surface,
+        n_star,
+        re,
+        rmin,
+        c,
+        alpha,
+        relax,
+        n0,
+        f32=False,
+        values=True,
+    ):  # noqa: ANN001, ANN201
+        """The PPE rows (eq. 8) in two passes: count, scan, fill; ``f32``: float32 values;
+        ``values=False``: columns only (val None), for the matrix-free product."""
+        f32 = bool(f32)
+        vdt = np.float32 if f32 else _F64
+        mode = (1 if f32 else 0) if values else 2
+        count = self.xp.empty(m, dtype=_I32)
+        diag = self.xp.empty(m, dtype=_F64)
+        b = self.xp.empty(m, dtype=_F64)
+        offsets = self.xp.zeros(m + 1, dtype=_I64)
+        if not m:
+            return offsets, self.xp.zeros(0, dtype=_I32), self.xp.zeros(0, dtype=vdt), diag, b
+        x, indptr, J = self._c(x, _F64), self._c(indptr, _I64), self._c(J, _I32)
+        surf = self._c(surface, np.uint8)
+        ns = self._c(n_star, _F64)
+        head = (
+            x,
+            indptr,
+            J,
+            _I32(row0),
+            _I64(m),
+            _I32(dim),
+            surf,
+            ns,
+            _F64(re),
+            _F64(rmin),
+            _F64(c),
+            _F64(alpha),
+            _F64(relax),
+            _F64(n0),
+        )
+        one_i, one_f = self.xp.zeros(1, dtype=_I32), self.xp.zeros(1, dtype=vdt)
+        self._rows("mps_ppe_build", m, (*head, _I32(0), count, diag, b, offsets, one_i, one_f, _I32(mode)))
+        self.xp.cumsum(count, out=offsets[1:])
+        nnz = int(offsets[-1])  # one transfer: the pattern's size
+        col = self.xp.empty(max(nnz, 1), dtype=_I32)
+        val = self.xp.empty(max(nnz, 1), dtype=vdt) if values else one_f
+        if nnz:
+            self._rows("mps_ppe_build", m, (*head, _I32(1), count, diag, b, offsets, col, val, _I32(mode)))
+        return offsets, col[:nnz], val[:nnz] if values else None, diag, b
+
+    def _matvec_free(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out, ws):  # noqa: ANN001, ANN202
+        m = int(diag.shape[0])
+        dot = ws is not None
+        res = ws["pAp"] if dot else self.xp.zeros(1, dtype=_F64)
+        if m:
+            args = (
+                self._c(x, _F64),  # no copies in the CG loop: the arrays arrive in these dtypes
+                offsets,
+                col,
+                _I32(row0),
+                _I64(m),
+                _I32(dim),
+                _F64(re),
+                _F64(rmin),
+                _F64(c),
+                diag,
+                self._c(v, _F64),
+                out,
+                _I32(int(dot)),
+                ws["partial"] if dot else res,
+                ws["ticket"] if dot else self.xp.zeros(1, dtype=np.uint32),
+                res,
+                ws["state"] if dot else self.xp.ones(3, dtype=np.int32),
+            )
+            blocks = self._reduce_blocks(m * 32, 256) if dot else None
+            self._launch("mps_ppe_matvec_free", m * 32, args, threads=256, blocks=blocks)
+        elif dot:
+            res[0] = 0.0
+        return res[:1]
+
+    def matvec_free(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out):  # noqa: ANN001, ANN201
+        """out = A v over the stored columns, the values recomputed from x (``ppe_values=free``)."""
+        self._matvec_free(x, offsets, col, row0, dim, re, rmin, c, diag, v, out, None)
+        return out
+
+    def matvec_free_dot(self, x, offsets, col, row0, dim, re, rmin, c, diag, v, out, ws):  # noqa: ANN001, ANN201
+        """:meth:`matvec_free` and (returned, on the device) v . out, in one launch."""
+        return self._matvec_free(x, offsets, col, row0, dim, re, rmin, c, diag, v, out, ws)
+
+    def matvec(self, offsets, col, val, diag, v, out):  # noqa: ANN001, ANN201
+        m = int(diag.shape[0])
+        if m:
+            args = (offsets, col, val, diag, _I64(m), self._c(v, _F64), out, _I32(val.dtype == np.float32))
+            self._rows("mps_ppe_matvec", m, args)
+        return out
+
+    def cg_workspace(self, n: int) -> dict:
+        """Device buffers of the fused CG reductions for vectors of length n."""
+        blocks = self._wave(256)
+        return {
+            "partial": self.xp.empty(2 * blocks, dtype=_F64),
+            "ticket": self.xp.zeros(1, dtype=np.uint32),
+            "pAp": self.xp.zeros(2, dtype=_F64),
+            "sums": (self.xp.zeros(2, dtype=_F64), self.xp.zeros(2, dtype=_F64)),
+            "flip": 0,
+            # the loop's state on the device, {good, running, iterations} (mps_cg_update), and r . r
+            "state": self.xp.asarray([1, 1, 0], dtype=np.int32),
+            "rr": self.xp.full(1, float("inf"), dtype=_F64),
+        }
+
+    @staticmethod
+    def _blocks(n: int, t: int) -> int:
+        return max(1, min((int(n) + t - 1) // t, 1 << 20))
+
+    def _wave(self, t: int) -> int:
+        """Blocks of t threads that fill the device once (2048 resident threads per SM).
+
+        The kernels that end in a grid-wide sum run on at most this many blocks and stride
+        over their rows: one block per row group would make every block take the ticket
+        atomic and store a partial (68,000 blocks for the 547k-particle jets, measured 0.48
+        ms per CG iteration on an H200 against 0.30 ms with a separate reduction). The
+        CG workspace sizes its partial sums for this grid.
+        """
+        if self._sm is None:
+            self._sm = int(self._multiprocessors())
+        return self._sm * max(1, 2048 // t)
+
+    def _reduce_blocks(self, n: int, t: int) -> int:
+        return min(self._blocks(n, t), self._wave(t))
+
+    def matvec_dot(self, offsets, col, val, diag, v, out, ws):  # noqa: ANN001, ANN201
+        """out = A v and (returned, on the device) v . out, in one launch."""
+        m = int(diag.shape[0])
+        res = ws["pAp"]
+        f32 = _I32(val.dtype == np.float32)
+        args = (
+            offsets,
+            col,
+            val,
+            diag,
+            _I64(m),
+            self._c(v, _F64),
+            out,
+            ws["partial"],
+            ws["ticket"],
+            res,
+            f32,
+            ws["state"],
+        )
+        self._launch("mps_ppe_matvec_dot", m * 32, args, threads=256, blocks=self._reduce_blocks(m * 32, 256))
+        return res[:1]
+
+    def cg_update(self, p, Ap, dinv, rz, pAp, x, r, z, ws, threshold=-1.0):  # noqa: ANN001, ANN201
+        """The CG update; returns (r . z, r . r) of the new r and z as device scalars, and stops
+        the loop on the device (``ws["state"]``) once r . r <= threshold or on a breakdown."""
+        n = int(p.shape[0])
+        has = dinv is not None
+        res = ws["sums"][ws["flip"]]
+        ws["flip"] ^= 1  # two buffers: the previous r . z is still read by cg_direction
+        args = (
+            _I64(n),
+            p,
+            Ap,
+            dinv if has else p,
+            _I32(int(has)),
+            rz,
+            pAp,
+            ws["state"],
+            x,
+            r,
+            z,
+            ws["partial"],
+            ws["ticket"],
+            res,
+            _F64(threshold),
+            ws["rr"],
+        )
+        self._launch("mps_cg_update", n, args, threads=256, blocks=self._reduce_blocks(n, 256))
+        return res[:1], res[1:2]
+
+    def cg_direction(self, z, rz_new, rz_old, p, ws):  # noqa: ANN001, ANN201
+        n = int(p.shape[0])
+        self._launch("mps_cg_direction", n, (_I64(n), z, rz_new, rz_old, ws["state"], p), threads=256)
+
+    def pressure_gradient(self, x, p, indptr, J, nb, nd, nf, dim, re, rmin, use_min, coef):  # noqa: ANN001, ANN201
+        grad = self.xp.empty((nf, dim), dtype=_F64)
+        rmin_row = self.xp.empty(nf, dtype=_F64)
+        jmin_row = self.xp.empty(nf, dtype=_I32)
+        if nf:
+            args = (
+                self._c(x, _F64),
+                self._c(p, _F64),
+                self._c(indptr, _I64),
+                self._c(J, _I32),
+                _I32(nb),
+                _I32(nd),
+                _I64(nf),
+                _I32(dim),
+                _F64(re),
+                _F64(rmin),
+                _I32(int(bool(use_min))),
+                _F64(coef),
+                grad,
+                rmin_row,
+                jmin_row,
+            )
+            self._rows("mps_pressure_gradient", nf, args)
+        return grad, rmin_row, jmin_row
+
+    def _pair_kernel(self) -> Any:
+        if self._pairs is None:
+            # no FMA contraction, so distances round exactly as the xp code's separate kernels do
+            self._pairs = self._module(code=PAIR_SOURCE, options=("--fmad=false",)).get_function("cell_pairs")
+        return self._pairs
+
+    def cell_pairs(
+        self,
+        x: Any,
+        order: Any,
+        sorted_keys: Any,
+        strides: list[int],
+        radius: float,
+        split: int,
+        lo: Any,
+        table: Any = None,
+    ) -> tuple[Any, Any, Any, Any]:
+        """The candidate expansion and distance filter of the cell-list search, in two kernel passes.
+
+        One warp per particle in cell order (``order``, ``sorted_keys`` from the xp code's
+        argsort): count the neighbours, exclusive-scan the counts into the CSR row pointer,
+        then write i, j and r. Rows come out sorted by i and, within a row, in cell order: the
+        same pairs in the same order as the chunked xp expansion at the same ``split`` (cells of
+        edge radius / split, binned from the origin ``lo``), without its (n, rows) start/end
+        tables or any O(candidates) temporaries. ``table`` (int32, n_cells + 1: the first slot of
+        every cell key) replaces the binary searches for the rows' bounds where given.
+        """
+        xp = self.xp
+        offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius, split, lo, table)
+        launch(0, offsets, counts, None)
+        xp.cumsum(counts, out=offsets[1:])
+        m = int(offsets[-1])
+        size = max(m, 1)
+        out = (
+            xp.empty(size, dtype=np.int32),
+            xp.empty(size, dtype=np.int32),
+            xp.empty(size, dtype=np.float64),
+        )
+        if m:
+            launch(1, offsets, counts, out)
+        return out[0][:m], out[1][:m], out[2][:m], offsets
+
+    def _pair_launch(
+        self,
+        x: Any,
+        order: Any,
+        sorted_keys: Any,
+        strides: list[int],
+        radius: float,
+        split: int,
+        lo: Any,
+        table: Any = None,
+    ):
+        """The row pointer and count buffers of the two ``cell_pairs`` passes and their launcher
+        (benchmarks/profile_neighbors.py times the pieces through it)."""
+        xp = self.xp
+        n, dim = int(x.shape[0]), int(x.shape[1])
+        xs = xp.ascontiguousarray(xp.asarray(x, dtype=np.float64)[order])
+        order32 = order.astype(np.int32)
+        skeys = xp.ascontiguousarray(sorted_keys, dtype=np.int64)
+        s1 = int(strides[1]) if dim > 1 else 0
+        s2 = int(strides[2]) if dim > 2 else 0
+        counts = xp.empty(n, dtype=np.int32)
+        kern = self._pair_kernel()
+        threads = 256  # 8 warps, one particle each
+        blocks = (n * 32 + threads - 1) // threads
+        rmax = float(radius)
+        # a hair above rmax^2, so that the d2 prefilter never rejects a pair with sqrt(d2) < rmax
+        rmax2 = rmax * rmax * (1.0 + 1e-12)
+        offsets = xp.zeros(n + 1, dtype=np.int64)
+        dummy_i, dummy_r = xp.zeros(1, dtype=np.int32), xp.zeros(1, dtype=np.float64)
+        args = (xs, order32, skeys, np.int64(s1), np.int64(s2), np.int32(n), np.int32(dim))
+        args += (np.float64(rmax), np.float64(rmax2))
+        # the binning's cell edge and origin, for the kernel's test of rows out of reach
+        lo_h = [float(v) for v in lo] + [0.0]
+        args += (np.int32(split), np.float64(rmax / split), np.float64(lo_h[1]), np.float64(lo_h[2]))
+        tab = xp.zeros(1, dtype=np.int32) if table is None else xp.ascontiguousarray(table, dtype=np.int32)
+        args += (tab, np.int32(table is not None))
+
+        def launch(fill: int, offsets: Any, counts: Any, out: Any) -> None:
+            oi, oj, orr = out if out is not None else (dummy_i, dummy_i, dummy_r)
+            kern((blocks,), (threads,), (*args, np.int32(fill), offsets, counts, oi, oj, orr))
+
+        return offsets, counts, launch
