@@ -446,3 +446,44 @@ def test_cuda_reductions_on_a_device_filling_grid(cuda):
     close(ra, rb, bk)
     close(sa[0], sb[0], bk, rtol=1e-10)
     close(sa[1], sb[1], bk, rtol=1e-10)
+
+
+def test_emulated_kernels_are_the_gpus_to_the_bit(backend):
+    """The CPU emulator (tests' stand-in for the GPU) against the GPU itself, on the same inputs:
+    the same bits, neighbour order included (GPU only; the emulator needs a host compiler)."""
+    if getattr(backend.kernels, "name", None) != "cuda":
+        pytest.skip("needs the GPU's kernels")
+    from mpscupy.backends.cuda_emulator import available, emulated_backend
+
+    if not available():
+        pytest.skip("no C++ compiler on this machine for the emulator")
+    gpu, cpu = backend, emulated_backend()
+    h = gpu.to_host
+    x, u = blob(3, 7, seed=21, nb=30)
+    pg, pc = find_pairs(gpu.asarray(x), 3.6, gpu), find_pairs(x, 3.6, cpu)
+    for key in ("indptr", "i", "j", "r"):
+        np.testing.assert_array_equal(h(getattr(pg, key)), getattr(pc, key))
+    nb, nf, n = 30, len(x) - 30, len(x)
+
+    def both(name, *args):
+        dev = [gpu.asarray(a) if isinstance(a, np.ndarray) else a for a in args]
+        got = getattr(gpu.kernels, name)(*dev)
+        want = getattr(cpu.kernels, name)(*args)
+        pieces = (got, want) if isinstance(want, tuple) else ((got,), (want,))
+        for g, w in zip(*pieces):
+            np.testing.assert_array_equal(h(g), w, err_msg=name)
+        return want
+
+    rows = (pc.indptr, pc.j, pc.r, nb, nf, 3)
+    both("viscosity", u, *rows, 3.1, R_MIN, 0.7)
+    both("collision", x, u, pc.indptr, pc.j, nb, nf, 3, 0.9, 1.2)
+    f = both("st_raw", x, *rows, 3.1, 1.0, 0.3)
+    both("st_smooth", f, x, *rows, 3.1, 2.1, R_MIN, 0.5)
+    ns = both("density", x, pc.indptr, pc.j, 10, n - 10, 3, 2.1, R_MIN)
+    surface = ns < 0.97 * ns.max()
+    consts = (3.1, R_MIN, 0.01, 1e-9, 0.2, 30.0)
+    built = both("ppe_build", x, pc.indptr, pc.j, 10, n - 10, 3, surface, ns, *consts)
+    v = np.random.default_rng(5).normal(size=n - 10)
+    both("matvec", *built[:4], v, np.empty_like(v))
+    p = np.random.default_rng(6).uniform(0, 100, n)
+    both("pressure_gradient", x, p, pc.indptr, pc.j, nb, 10, nf, 3, 2.1, R_MIN, True, 1 / 3)

@@ -100,6 +100,7 @@ static inline void yield() { jump(cur->ctx, sched); }
    gate ahead of the slowest reader). */
 static inline unsigned long long arrive(Gate& g, int member, uint64_t bits) {
     const unsigned long long gen = g.gen;
+    if (g.size < g.full) error = 2;  /* the kernels pass 0xffffffff: every lane must take part */
     if (member >= 0) g.slot[gen & 1][member] = bits;
     ++progress;
     if (++g.arrived >= g.size) { g.arrived = 0; ++g.gen; return gen; }
@@ -107,6 +108,7 @@ static inline unsigned long long arrive(Gate& g, int member, uint64_t bits) {
     return gen;
 }
 static inline void leave(Gate& g) {  /* a member exits: barriers no longer wait for it */
+    if (g.full && g.arrived > 0) error = 2;  /* its warp waits at a shuffle it never reached */
     --g.size;
     if (g.size > 0 && g.arrived >= g.size) { g.arrived = 0; ++g.gen; }
 }
@@ -115,28 +117,27 @@ template <class T> static inline uint64_t to_bits(T v) {
     uint64_t b = 0; std::memcpy(&b, &v, sizeof(T)); return b;
 }
 template <class T> static inline T from_bits(uint64_t b) { T v; std::memcpy(&v, &b, sizeof(T)); return v; }
-static inline Gate& my_warp() {
-    Gate& w = warps[threadIdx.x >> 5];
-    if (w.size < w.full) error = 2;  /* the kernels pass 0xffffffff: every lane must take part */
-    return w;
-}
+static inline Gate& my_warp() { return warps[threadIdx.x >> 5]; }
 }  // namespace emu
 
 template <class T> static inline T __shfl_xor_sync(unsigned, T v, int off) {
     const int lane = threadIdx.x & 31;
-    const unsigned long long g = emu::arrive(emu::my_warp(), lane, emu::to_bits(v));
-    return emu::from_bits<T>(emu::lane_bits((lane ^ off) & 31, g, emu::my_warp()));
+    emu::Gate& w = emu::my_warp();
+    const unsigned long long g = emu::arrive(w, lane, emu::to_bits(v));
+    return emu::from_bits<T>(emu::lane_bits((lane ^ off) & 31, g, w));
 }
 template <class T> static inline T __shfl_down_sync(unsigned, T v, unsigned off) {
     const int lane = threadIdx.x & 31;
-    const unsigned long long g = emu::arrive(emu::my_warp(), lane, emu::to_bits(v));
+    emu::Gate& w = emu::my_warp();
+    const unsigned long long g = emu::arrive(w, lane, emu::to_bits(v));
     const unsigned src = lane + off;
-    return src < 32 ? emu::from_bits<T>(emu::lane_bits(src, g, emu::my_warp())) : v;
+    return src < 32 ? emu::from_bits<T>(emu::lane_bits(src, g, w)) : v;
 }
 template <class T> static inline T __shfl_sync(unsigned, T v, int src) {
     const int lane = threadIdx.x & 31;
-    const unsigned long long g = emu::arrive(emu::my_warp(), lane, emu::to_bits(v));
-    return emu::from_bits<T>(emu::lane_bits(src & 31, g, emu::my_warp()));
+    emu::Gate& w = emu::my_warp();
+    const unsigned long long g = emu::arrive(w, lane, emu::to_bits(v));
+    return emu::from_bits<T>(emu::lane_bits(src & 31, g, w));
 }
 static inline unsigned __ballot_sync(unsigned, int pred) {
     const int lane = threadIdx.x & 31;
@@ -198,7 +199,7 @@ static int run(unsigned int grid, unsigned int nthreads, std::function<void()> f
     for (unsigned int b = 0; b < grid; ++b) {
         blockIdx = {b, 0, 0};
         block = Gate();
-        block.size = (int)nthreads;
+        block.size = (int)nthreads;  /* block.full = 0: exited threads leave __syncthreads */
         for (size_t w = 0; w < warps.size(); ++w) {
             warps[w] = Gate();
             warps[w].size = warps[w].full = (int)std::min<unsigned>(32, nthreads - 32 * (unsigned)w);
