@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 
@@ -100,3 +102,20 @@ def test_bounds_are_the_per_axis_extremes(backend, n):
     lo, hi = backend.bounds(backend.asarray(x))
     np.testing.assert_array_equal(lo, x.min(axis=0))
     np.testing.assert_array_equal(hi, x.max(axis=0))
+
+
+def test_numpy_backend_keeps_freed_memory_on_glibc():
+    """The numpy backend raises glibc's mmap and trim thresholds (RESULTS, session 9: a third of
+    the demo step was page faults); MPSCUPY_MALLOC_TUNING=0 leaves malloc alone."""
+    import platform
+    import subprocess
+    import sys
+
+    code = "from mpscupy.backends.numpy_backend import keep_freed_memory as k; print(k(), k())"
+    env = dict(os.environ)
+    on = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    env["MPSCUPY_MALLOC_TUNING"] = "0"
+    off = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert off.stdout.split() == ["False", "False"]
+    glibc = platform.system() == "Linux" and platform.libc_ver()[0] == "glibc"
+    assert on.stdout.split() == ([str(glibc)] * 2)

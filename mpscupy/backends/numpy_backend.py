@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import os
 import platform
 from typing import Any
 
@@ -25,6 +28,39 @@ def _cpu_name() -> str:
     return platform.processor() or platform.machine() or "cpu"
 
 
+_MALLOC_TUNED: bool | None = None
+
+
+def keep_freed_memory() -> bool:
+    """Ask glibc's malloc to serve large arrays from the heap and keep freed memory (once per
+    process); True where it did. Off with ``MPSCUPY_MALLOC_TUNING=0``.
+
+    A step allocates and frees dozens of pair-sized temporaries (a few MB to hundreds of MB).
+    By default glibc gives each one above its mmap threshold fresh pages from the kernel and
+    returns them on free, so every temporary pays a page fault per 4 KiB on first touch: about a
+    third of the demo jets' step on a 2-core CPU (RESULTS, session 9). Raising the mmap and trim
+    thresholds and padding the heap's growth keeps the pages mapped for reuse. The peak memory is
+    unchanged; memory freed after a peak stays with the process until it exits.
+    """
+    global _MALLOC_TUNED
+    if _MALLOC_TUNED is not None:
+        return _MALLOC_TUNED
+    _MALLOC_TUNED = False
+    if os.environ.get("MPSCUPY_MALLOC_TUNING", "1") == "0" or platform.system() != "Linux":
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
+        return False
+    m_trim_threshold, m_top_pad, m_mmap_threshold = -1, -2, -3  # glibc's malloc.h
+    ok = mallopt(m_mmap_threshold, 1 << 30) == 1  # 1 GiB: larger blocks still get their own map
+    ok &= mallopt(m_trim_threshold, (1 << 31) - 1) == 1
+    ok &= mallopt(m_top_pad, 1 << 28) == 1  # grow the heap 256 MiB at a time (address space only)
+    _MALLOC_TUNED = bool(ok)
+    return _MALLOC_TUNED
+
+
 class NumpyBackend(Backend):
     """Host arrays through NumPy and SciPy."""
 
@@ -37,6 +73,7 @@ class NumpyBackend(Backend):
         self.splinalg = scipy.sparse.linalg
         self.csgraph = scipy.sparse.csgraph
         self.device_name = _cpu_name()
+        keep_freed_memory()
 
     def to_host(self, a: Any) -> Any:
         return np.asarray(a)
