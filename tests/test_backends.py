@@ -27,6 +27,27 @@ def test_cupy_without_gpu_is_one_clear_error():
     assert "cupy" in str(err.value) and "\n" not in str(err.value)
 
 
+@pytest.mark.parametrize("shape", [(), (3,)])
+def test_segment_sum_over_sorted_rows_equals_the_bincount(backend, shape):
+    """Sorted indices (pair rows) with empty rows first, inside and last, and unsorted ones, give
+    the per-row sums of the plain bincount (the numpy backend sums sorted rows by reduceat)."""
+    from mpscupy.backends.base import Backend
+
+    rng = np.random.default_rng(3)
+    n = 400
+    idx = np.sort(rng.integers(2, n - 3, 20_000))
+    idx = idx[(idx < 50) | (idx > 60)]  # a run of empty rows
+    vals = rng.normal(size=(len(idx), *shape))
+    xp = backend.xp
+    for index in (idx, rng.permutation(idx)):
+        got = backend.to_host(backend.segment_sum(xp.asarray(index), xp.asarray(vals), n))
+        want = Backend.segment_sum(backend, xp.asarray(index), xp.asarray(vals), n)
+        want = backend.to_host(want)
+        assert got.shape == (n, *shape) and got.dtype == np.float64
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+        assert np.all(got[[0, 1, 55, n - 1]] == 0.0) and np.all(got[[2, 49, 61]] != 0.0)
+
+
 def test_unknown_backend():
     with pytest.raises(BackendUnavailable, match="unknown backend"):
         get_backend("torch")

@@ -81,6 +81,24 @@ class NumpyBackend(Backend):
     def scatter_add(self, out: Any, index: Any, values: Any) -> None:
         np.add.at(out, index, values)
 
+    def segment_sum(self, index: Any, values: Any, n: int) -> Any:
+        """out[k] = sum of values[m] with index[m] == k, (M,) or (M, c) values.
+
+        Pair lists come sorted by i, and then each row's sum is one contiguous ``add.reduceat``
+        segment: 4-5 times faster than a bincount per column (which also copies each strided
+        column) at 350,000 pairs (RESULTS, session 9). Unsorted or out-of-range indices take
+        the bincount of the base class. The sums agree to rounding, not bitwise (another order).
+        """
+        m = int(index.shape[0])
+        if m < 1024 or not (0 <= index[0] and index[-1] < n) or not bool((index[1:] >= index[:-1]).all()):
+            return super().segment_sum(index, values, n)
+        starts = np.searchsorted(index, np.arange(n + 1))
+        filled = starts[1:] > starts[:-1]
+        out = np.zeros((n, *values.shape[1:]), dtype=np.result_type(values, np.float64))
+        # from each non-empty row's start to the next non-empty row's start: exactly its entries
+        out[filled] = np.add.reduceat(values, starts[:-1][filled], axis=0)
+        return out
+
     def segment_min(self, index: Any, values: Any, n: int, initial: Any) -> Any:
         out = np.array(initial, dtype=np.result_type(values, initial), copy=True)
         np.minimum.at(out, index, values)
