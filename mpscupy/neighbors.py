@@ -61,7 +61,7 @@ class Pairs:
     def update(self, positions: Any) -> tuple[Any, Any]:
         """Displacements x_j - x_i and distances of the same pairs at new positions."""
         dx = positions[self.j] - positions[self.i]
-        return dx, self.backend.xp.sqrt((dx * dx).sum(axis=1))
+        return dx, self.backend.xp.sqrt(self.backend.row_dot(dx, dx))
 
 
 def _indptr(backend: Backend, i: Any, n: int) -> Any:

@@ -190,7 +190,7 @@ class MPSMethod:
                 ci, cj = ctx.i[near], fj[near]
                 dx_s = x_star[cj] - x_star[fl][ci]
                 cctx = StageContext(
-                    bk, x_star, u_star, ci, cj, dx_s, _norm(xp, dx_s), st.n_fluid, fl, d, l0, dt, time
+                    bk, x_star, u_star, ci, cj, dx_s, _norm(bk, dx_s), st.n_fluid, fl, d, l0, dt, time
                 )
                 for stage in self.corrections:
                     du = stage.correct(cctx, u_star)
@@ -445,8 +445,8 @@ def corrected(bk: Backend, grad: Any, i: Any, dx: Any, w_r2: Any, n: int, d: int
     return xp.where(ok[:, None], (Cinv @ grad[:, :, None])[:, :, 0], grad)
 
 
-def _norm(xp: Any, dx: Any) -> Any:
-    return xp.sqrt((dx * dx).sum(axis=1))
+def _norm(bk: Any, dx: Any) -> Any:
+    return bk.xp.sqrt(bk.row_dot(dx, dx))
 
 
 class _untimed:

@@ -67,6 +67,10 @@ class Backend:
         cols = [xp.bincount(index, weights=values[:, c], minlength=n)[:n] for c in range(values.shape[1])]
         return xp.stack(cols, axis=1)
 
+    def row_dot(self, a: Any, b: Any) -> Any:
+        """sum_k a[m, k] b[m, k] for (M, d) arrays: the dot product of each pair's vectors."""
+        return (a * b).sum(axis=1)
+
     def scatter_add(self, out: Any, index: Any, values: Any) -> None:
         """out[index] += values with repeated indices accumulated (numpy.add.at semantics)."""
         raise NotImplementedError

@@ -28,7 +28,7 @@ class Collision(Stage):
         rs = xp.where(close, ctx.r, 1.0)
         e = ctx.dx / rs[:, None]
         # approach speed along the line i -> j; positive when closing in
-        v = ((u_star[ctx.fluid][ctx.i] - u_star[ctx.j]) * e).sum(axis=1)
+        v = ctx.backend.row_dot(u_star[ctx.fluid][ctx.i] - u_star[ctx.j], e)
         hit = close & (v > 0)
         # a fluid partner shares the impulse, an immovable wall takes none of it
         share = xp.where(ctx.j >= ctx.fluid.start, 0.5, 1.0)

@@ -196,9 +196,9 @@ class ContinuumSurfaceForce(SurfaceForce):
         su = xp.where(valid[ctx.i] & valid[jl], s, 0.0)
         dx = ctx.dx
         ni = nhat[ctx.i]
-        num = bk.segment_sum(ctx.i, ((nhat[jl] - ni) * dx).sum(axis=1) * su, ctx.n_fluid)
-        along = (dx * ni).sum(axis=1)
-        tang = (dx * dx).sum(axis=1) - along * along
+        num = bk.segment_sum(ctx.i, bk.row_dot(nhat[jl] - ni, dx) * su, ctx.n_fluid)
+        along = bk.row_dot(dx, ni)
+        tang = bk.row_dot(dx, dx) - along * along
         den = bk.segment_sum(ctx.i, tang * su, ctx.n_fluid)
         # no valid neighbour across the normal: no curvature to measure
         has = valid & (den > 1e-6 * self.l0**2)

@@ -171,7 +171,7 @@ class SurfaceTension(SurfaceForce):
         w = xp.where(near, weight(ctx.r, self.re_smooth, self.l0, xp), 0.0)
         jl = xp.where(near, ctx.j - nb, 0)
         df = f[jl] - f[ctx.i]
-        proj = (df * e).sum(axis=1) * w
+        proj = bk.row_dot(df, e) * w
         return f + self.c_smooth * (self.dim / self.n0_smooth) * bk.segment_sum(
             ctx.i, e * proj[:, None], ctx.n_fluid
         )
