@@ -140,3 +140,16 @@ def test_numpy_backend_keeps_freed_memory_on_glibc():
     assert off.stdout.split() == ["False", "False"]
     glibc = platform.system() == "Linux" and platform.libc_ver()[0] == "glibc"
     assert on.stdout.split() == ([str(glibc)] * 2)
+
+
+@pytest.mark.parametrize("n", [300, 1 << 16, 5_000_000])
+def test_stable_order_is_the_stable_argsort(n):
+    """The radix order of the k-d tree's pair rows (one 16-bit pass, or two) equals numpy's
+    stable argsort, ties kept in input order."""
+    from mpscupy.backends.numpy_backend import stable_order
+
+    rng = np.random.default_rng(n % 97)
+    keys = rng.integers(0, n, 50_000)
+    keys[::7] = keys[0]  # many ties
+    for k in (keys.astype(np.int32), keys.astype(np.int64)):
+        np.testing.assert_array_equal(stable_order(k, n), np.argsort(k, kind="stable"))

@@ -28,6 +28,22 @@ def _cpu_name() -> str:
     return platform.processor() or platform.machine() or "cpu"
 
 
+def stable_order(keys: Any, n: int) -> Any:
+    """The permutation that sorts integer keys in [0, n) stably (``argsort(kind="stable")``).
+
+    numpy's stable sort of 16-bit keys is a radix sort, of wider ones a merge sort: for the
+    pair rows' 350,000-700,000 keys the radix passes are 4 times faster (16 against 66 ms at
+    700,000 random keys on a 2-core CPU). One pass where n fits 16 bits, else two (low, high).
+    """
+    if n <= 1 << 16:
+        return np.argsort(keys.astype(np.uint16), kind="stable")
+    if n > 1 << 32:
+        return np.argsort(keys, kind="stable")
+    first = np.argsort((keys & 0xFFFF).astype(np.uint16), kind="stable")
+    high = (keys >> 16).astype(np.uint16)[first]
+    return first[np.argsort(high, kind="stable")]
+
+
 _MALLOC_TUNED: bool | None = None
 
 
@@ -124,7 +140,7 @@ class NumpyBackend(Backend):
         upper = cKDTree(x).query_pairs(radius * (1 + 1e-12), output_type="ndarray")
         i = np.concatenate([upper[:, 0], upper[:, 1]]).astype(np.int32)
         j = np.concatenate([upper[:, 1], upper[:, 0]]).astype(np.int32)
-        order = np.argsort(i, kind="stable")
+        order = stable_order(i, x.shape[0])
         i, j = i[order], j[order]
         d = x[j] - x[i]
         r2 = d[:, 0] * d[:, 0]
