@@ -39,6 +39,9 @@ from typing import Any
 
 import numpy as np
 
+from mpscupy.backends.cuda_kernels import CudaKernels
+from mpscupy.backends.numpy_backend import NumpyBackend
+
 #: what the kernels use of CUDA, for a host compiler
 HEADER = r"""
 #include <ucontext.h>
@@ -333,7 +336,7 @@ class EmulatedFunction:
         self._fn.argtypes = [ctypes.c_uint, ctypes.c_uint, ctypes.POINTER(ctypes.c_void_p)]
         self._fn.restype = ctypes.c_int
 
-    def _arg(self, k: int, value: Any) -> Any:
+    def _arg(self, k: int, value: Any, keep: list) -> Any:
         base, ptr, c = self.params[k]
         dtype, ctype = _TYPES[base]
         where = f"{self.name}: argument {k} ({base}{'*' if ptr else ''})"
@@ -348,7 +351,7 @@ class EmulatedFunction:
                 raise TypeError(f"{where} needs {np.dtype(dtype)}, got {value.dtype}")
             if not value.flags.c_contiguous:
                 raise TypeError(f"{where} needs a contiguous array")
-            self._keep.append(value)
+            keep.append(value)
             return ctypes.c_void_p(value.ctypes.data)
         if not isinstance(value, np.generic) or value.dtype != dtype:
             # cupy passes a scalar by its numpy type's size: a wrong one is read as garbage
@@ -358,8 +361,8 @@ class EmulatedFunction:
     def __call__(self, grid: tuple, block: tuple, args: tuple) -> None:
         if len(args) != len(self.params):
             raise TypeError(f"{self.name} takes {len(self.params)} arguments, got {len(args)}")
-        self._keep: list[np.ndarray] = []  # the arrays behind the pointers, alive until the launch ends
-        values = [self._arg(k, a) for k, a in enumerate(args)]
+        keep: list[np.ndarray] = []  # the arrays behind the pointers, alive until the launch ends
+        values = [self._arg(k, a, keep) for k, a in enumerate(args)]
         ptrs = (ctypes.c_void_p * len(values))(*[ctypes.addressof(v) for v in values])
         g, b = int(np.prod(grid)), int(np.prod(block))
         if b < 1 or b > 1024 or g < 1:
@@ -384,7 +387,7 @@ class EmulatedModule:
         return EmulatedFunction(self._lib, name, self._sigs[name])
 
 
-def emulated_backend(multiprocessors: int = 2) -> Any:
+class EmulatedCudaBackend(NumpyBackend):
     """A NumPy backend whose ``kernels`` and ``cell_pairs`` are the CUDA ones, emulated.
 
     Everything else is the NumPy backend's (arrays, sparse algebra, ``segment_min``), except
@@ -392,21 +395,21 @@ def emulated_backend(multiprocessors: int = 2) -> Any:
     kernel runs. ``multiprocessors`` sets the "device" that the grid-wide sums are sized for:
     2 makes a launch of more than 16 blocks of 256 threads stride over its rows.
     """
-    from mpscupy.backends.cuda_kernels import CudaKernels
-    from mpscupy.backends.numpy_backend import NumpyBackend
 
-    class EmulatedCudaBackend(NumpyBackend):
-        device_name = "CPU (the CUDA kernels emulated)"
-        native_pairs = None
+    native_pairs = None
 
-        def __init__(self) -> None:
-            super().__init__()
-            self.kernels = CudaKernels(np, EmulatedModule, lambda: multiprocessors)
+    def __init__(self, multiprocessors: int = 2) -> None:
+        super().__init__()
+        self.device_name = f"{self.device_name} (the CUDA kernels emulated)"
+        self.kernels = CudaKernels(np, EmulatedModule, lambda: multiprocessors)
 
-        def cell_pairs(self, *args: Any) -> Any:
-            return self.kernels.cell_pairs(*args)
+    def cell_pairs(self, *args: Any) -> Any:
+        return self.kernels.cell_pairs(*args)
 
-        def _pair_launch(self, *args: Any) -> Any:
-            return self.kernels._pair_launch(*args)
+    def _pair_launch(self, *args: Any) -> Any:
+        return self.kernels._pair_launch(*args)
 
-    return EmulatedCudaBackend()
+
+def emulated_backend(multiprocessors: int = 2) -> EmulatedCudaBackend:
+    """An :class:`EmulatedCudaBackend` (what ``pytest --backend cuda-emu`` tests on)."""
+    return EmulatedCudaBackend(multiprocessors)

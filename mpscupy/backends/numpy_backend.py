@@ -143,10 +143,7 @@ class NumpyBackend(Backend):
         order = stable_order(i, x.shape[0])
         i, j = i[order], j[order]
         d = x[j] - x[i]
-        r2 = d[:, 0] * d[:, 0]
-        for k in range(1, d.shape[1]):
-            r2 = r2 + d[:, k] * d[:, k]
-        r = np.sqrt(r2)
+        r = np.sqrt(self.row_dot(d, d))
         keep = r < radius
         if not keep.all():
             i, j, r = i[keep], j[keep], r[keep]
