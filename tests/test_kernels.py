@@ -253,7 +253,7 @@ def test_fused_cg_loop_equals_plain_loop(fast):
             close(res.x, one.x, bk, rtol=1e-9, atol=1e-12)
     # plain CG (no preconditioner) through the same fused loop
     a = get_solver("pcg-jacobi", preconditioner=None, fused=True).solve(bk, sysm.A, sysm.b, rtol=1e-9)
-    b = get_solver("pcg-jacobi", preconditioner=None, fused=False).solve(bk, sysm.A, sysm.b, rtol=1e-9)
+    b = get_solver("pcg-jacobi", preconditioner=None, fused=False, check_every=1).solve(bk, sysm.A, sysm.b, rtol=1e-9)
     assert a.iterations == b.iterations and a.converged
     close(a.x, b.x, bk, rtol=1e-9, atol=1e-12)
 
