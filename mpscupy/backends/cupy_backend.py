@@ -31,6 +31,10 @@ class CupyBackend(Backend):
 
     name = "cupy"
     is_gpu = True
+    #: cells of edge radius (not radius / 2): once the cell table is built by binary searches
+    #: (no atomics) the coarser grid's shorter walk wins, 4.44 against 4.76 ms for the 547k jets'
+    #: search on an H200 (benchmarks/RESULTS.md, session 10); the CPU keeps 2
+    cell_split = 1
 
     def __init__(self) -> None:
         if not probe():
