@@ -101,7 +101,7 @@ class CupyBackend(Backend):
             sink[key] = sink.get(key, 0.0) + cp.cuda.get_elapsed_time(start, end) * 1e-3
 
     def scatter_add(self, out: Any, index: Any, values: Any) -> None:
-        cupyx.scatter_add(out, index, values)
+        cp.add.at(out, index, values)  # cupyx.scatter_add is deprecated in CuPy 14
 
     def segment_min(self, index: Any, values: Any, n: int, initial: Any) -> Any:
         out = cp.array(initial, dtype=cp.result_type(values, initial), copy=True)
@@ -109,7 +109,7 @@ class CupyBackend(Backend):
             # cupyx.scatter_min rounds float64 to about 7 digits (CuPy 14, measured): exact CAS kernel
             self.kernels.segment_min(index, values, out)
         else:
-            cupyx.scatter_min(out, index, values)
+            cp.minimum.at(out, index, values)
         return out
 
     def coo_to_csr(self, data: Any, row: Any, col: Any, shape: tuple[int, int]) -> Any:
