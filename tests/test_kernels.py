@@ -253,7 +253,9 @@ def test_fused_cg_loop_equals_plain_loop(fast):
             close(res.x, one.x, bk, rtol=1e-9, atol=1e-12)
     # plain CG (no preconditioner) through the same fused loop
     a = get_solver("pcg-jacobi", preconditioner=None, fused=True).solve(bk, sysm.A, sysm.b, rtol=1e-9)
-    b = get_solver("pcg-jacobi", preconditioner=None, fused=False, check_every=1).solve(bk, sysm.A, sysm.b, rtol=1e-9)
+    b = get_solver("pcg-jacobi", preconditioner=None, fused=False, check_every=1).solve(
+        bk, sysm.A, sysm.b, rtol=1e-9
+    )
     assert a.iterations == b.iterations and a.converged
     close(a.x, b.x, bk, rtol=1e-9, atol=1e-12)
 
@@ -296,6 +298,14 @@ def test_pressure_gradient_kernel_equals_xp(fast):
             xd, p, pairs.indptr, pairs.j, nb, nd, nf, 2, 2.1, R_MIN, use_min, 2 / 6.0
         )
         close(grad, want, bk)
+    # a uniform pressure has no gradient, exactly: the CUDA kernel's one-walk form
+    # S - (p_hat - p_i) T sums pressure differences only, so a large p cannot leave round-off
+    flat = xp.full(len(x), 1.0e5)
+    for use_min in (True, False):
+        g0, _, _ = bk.kernels.pressure_gradient(
+            xd, flat, pairs.indptr, pairs.j, nb, nd, nf, 2, 2.1, R_MIN, use_min, 2 / 6.0
+        )
+        np.testing.assert_array_equal(bk.to_host(g0), 0.0)
     rf = bk.to_host(xp.where(gj >= nb, gr, xp.inf))
     rows = bk.to_host(gi)
     want_min = np.full(nf, np.inf)
