@@ -470,7 +470,8 @@ def test_emulated_kernels_are_the_gpus_to_the_bit(backend):
     gpu, cpu = backend, emulated_backend()
     h = gpu.to_host
     x, u = blob(3, 7, seed=21, nb=30)
-    pg, pc = find_pairs(gpu.asarray(x), 3.6, gpu), find_pairs(x, 3.6, cpu)
+    # the same cells on both (the backends may default to different cell_split)
+    pg, pc = find_pairs(gpu.asarray(x), 3.6, gpu), find_pairs(x, 3.6, cpu, cell_split=gpu.cell_split)
     for key in ("indptr", "i", "j", "r"):
         np.testing.assert_array_equal(h(getattr(pg, key)), getattr(pc, key))
     nb, nf, n = 30, len(x) - 30, len(x)
