@@ -298,8 +298,8 @@ def test_pressure_gradient_kernel_equals_xp(fast):
             xd, p, pairs.indptr, pairs.j, nb, nd, nf, 2, 2.1, R_MIN, use_min, 2 / 6.0
         )
         close(grad, want, bk)
-    # a uniform pressure has no gradient, exactly: the CUDA kernel's one-walk form
-    # S - (p_hat - p_i) T sums pressure differences only, so a large p cannot leave round-off
+    # a uniform pressure has no gradient, exactly, however large (the sums are of differences;
+    # a one-walk form that summed p_j alone would leave round-off of the size of p)
     flat = xp.full(len(x), 1.0e5)
     for use_min in (True, False):
         g0, _, _ = bk.kernels.pressure_gradient(

@@ -482,12 +482,7 @@ extern "C" __global__ void mps_cg_direction(
 /* Pressure gradient, eq. 5, at positions x for fluid i = nb + a, over pressure-carrying
    neighbours (j >= nd) with r < re: grad_a = coef sum_j (p_j - p_hat_i) dx w / max(r^2, rmin^2),
    p_hat_i = min(p_i, min_j p_j) when use_min, else p_i. Also the closest fluid neighbour
-   (any pair of the list, j >= nb) of each row: its distance and index, for the stability guard.
-   One walk of the row: p_hat is not known until the row's end, so the walk sums
-   S = sum_j (p_j - p_i) g_j and T = sum_j g_j (g_j = dx w / max(r^2, rmin^2)) and the row takes
-   S - (p_hat - p_i) T, which is the same sum. Both factors are pressure differences, so nothing
-   large cancels (with p_j - p_hat written as p_j alone, S would be of the size of p itself), and
-   a uniform pressure gives zero exactly. Without use_min, T is not needed and S is the sum. */
+   (any pair of the list, j >= nb) of each row: its distance and index, for the stability guard. */
 extern "C" __global__ void mps_pressure_gradient(
     const double* __restrict__ x, const double* __restrict__ p, const long long* __restrict__ indptr,
     const int* __restrict__ J, const int nb, const int nd, const long long nf, const int dim,
@@ -502,8 +497,19 @@ extern "C" __global__ void mps_pressure_gradient(
         const long long beg = indptr[i], end = indptr[i + 1];
         const double pi = p[i];
         double phat = pi;
-        double s0 = 0.0, s1 = 0.0, s2 = 0.0, t0 = 0.0, t1 = 0.0, t2 = 0.0;
-        double rm = __longlong_as_double(0x7ff0000000000000LL);
+        if (use_min) {
+            for (long long k = beg + lane; k < end; k += 32) {
+                const long long j = J[k];
+                if (j < nd) continue;
+                const double d0 = x[j * dim] - x0, d1 = x[j * dim + 1] - x1;
+                double r2 = d0 * d0 + d1 * d1;
+                if (dim == 3) { const double d2 = x[j * dim + 2] - x2; r2 += d2 * d2; }
+                if (sqrt(r2) < re) phat = fmin(phat, p[j]);
+            }
+            /* a minimum: the same whatever the order */
+            for (int off = 16; off > 0; off >>= 1) phat = fmin(phat, __shfl_xor_sync(0xffffffffu, phat, off));
+        }
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, rm = __longlong_as_double(0x7ff0000000000000LL);
         long long km = none;
         for (long long k = beg + lane; k < end; k += 32) {
             const long long j = J[k];
@@ -514,20 +520,11 @@ extern "C" __global__ void mps_pressure_gradient(
             const double r = sqrt(r2);
             if (j >= nb && r < rm) { rm = r; km = k; }
             if (j < nd || !(r < re)) continue;
-            const double pj = p[j];
             const double w = re / fmax(r, rmin) - 1.0;
-            const double den = fmax(r * r, rmin * rmin);
-            const double cf = (pj - pi) * w / den;
+            const double cf = (p[j] - phat) * w / fmax(r * r, rmin * rmin);
             s0 += d0 * cf;
             s1 += d1 * cf;
             s2 += d2 * cf;
-            if (use_min) {
-                phat = fmin(phat, pj);
-                const double g = w / den;
-                t0 += d0 * g;
-                t1 += d1 * g;
-                t2 += d2 * g;
-            }
         }
         /* the closest over the warp, the first k among equal distances: the serial walk's
            choice (it keeps the first strict minimum) */
@@ -535,15 +532,6 @@ extern "C" __global__ void mps_pressure_gradient(
             const double ro = __shfl_xor_sync(0xffffffffu, rm, off);
             const long long ko = __shfl_xor_sync(0xffffffffu, km, off);
             if (ro < rm || (ro == rm && ko < km)) { rm = ro; km = ko; }
-        }
-        if (use_min) {  /* the same for the whole warp */
-            /* a minimum: the same whatever the order */
-            for (int off = 16; off > 0; off >>= 1) phat = fmin(phat, __shfl_xor_sync(0xffffffffu, phat, off));
-            /* each lane takes its share of dp T off its share of S; the warp's sum is S - dp T */
-            const double dp = phat - pi;
-            s0 -= dp * t0;
-            s1 -= dp * t1;
-            s2 -= dp * t2;
         }
         mps_warp_store(grad + a * dim, nullptr, dim, coef, s0, s1, s2);
         if (lane == 0) {
