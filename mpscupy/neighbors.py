@@ -27,11 +27,24 @@ DEFAULT_MAX_CANDIDATES = {"numpy": 1 << 18, "cupy": 1 << 26}
 
 
 @dataclass
+class NearRows:
+    """The pairs of a :class:`Pairs` closer than ``radius`` (its own, shorter CSR rows, in
+    the parent's order): the walks of the short-radius stages (number density and pressure
+    gradient at re_n, eq. 4-5, and the collision model) read these instead of whole rows."""
+
+    indptr: Any
+    j: Any
+    r: Any
+    radius: float
+
+
+@dataclass
 class Pairs:
     """Every ordered pair (i, j), i != j, closer than ``radius``, sorted by i.
 
     ``i``/``j`` are int32 particle indices, ``r`` the distances; ``indptr`` (N+1)
     makes (indptr, j) the CSR pattern of the neighbour graph. ``n`` particles.
+    ``near``: the rows' pairs closer than a smaller radius, where the search was asked for them.
     """
 
     i: Any
@@ -41,6 +54,7 @@ class Pairs:
     n: int
     radius: float
     backend: Backend
+    near: NearRows | None = None
 
     @property
     def indices(self) -> Any:
@@ -62,6 +76,27 @@ class Pairs:
         """Displacements x_j - x_i and distances of the same pairs at new positions."""
         dx = positions[self.j] - positions[self.i]
         return dx, self.backend.xp.sqrt(self.backend.row_dot(dx, dx))
+
+
+def near_rows(backend: Backend, indptr: Any, j: Any, r: Any, radius: float) -> NearRows:
+    """The pairs of the CSR rows (indptr, j, r) with r < ``radius``, in their order."""
+    xp = backend.xp
+    keep = r < radius
+    at = xp.nonzero(keep)[0]
+    # kept pairs before each row's start: the near row pointer
+    before = xp.zeros(int(keep.shape[0]) + 1, dtype=xp.int64)
+    xp.cumsum(keep, dtype=xp.int64, out=before[1:])
+    return NearRows(before[indptr], j[at], r[at], float(radius))
+
+
+def _with_near(p: Pairs, near: float | None) -> Pairs:
+    if near is not None:
+        p.near = (
+            NearRows(p.indptr, p.j, p.r, float(near))
+            if near >= p.radius
+            else near_rows(p.backend, p.indptr, p.j, p.r, near)
+        )
+    return p
 
 
 def _indptr(backend: Backend, i: Any, n: int) -> Any:
@@ -112,6 +147,7 @@ def find_pairs(
     max_candidates: int | None = None,
     method: str = "auto",
     cell_split: int | None = None,
+    near: float | None = None,
 ) -> Pairs:
     """Find every ordered pair of particles closer than ``radius``.
 
@@ -126,6 +162,8 @@ def find_pairs(
     cell_split : cells of edge radius / cell_split (default: the backend's
         ``cell_split``, else 1). The pairs are the same for every value; the compiled
         path keeps the xp code's order at the same value.
+    near : also give the rows of the pairs closer than ``near`` (``Pairs.near``); the
+        compiled path writes them in the same passes.
     """
     bk = get_backend(backend)
     xp = bk.xp
@@ -134,9 +172,11 @@ def find_pairs(
         raise ValueError(f"positions must be (N, 2) or (N, 3), got shape {tuple(x.shape)}")
     if not radius > 0:
         raise ValueError(f"radius must be positive, got {radius}")
+    if near is not None and not near > 0:
+        raise ValueError(f"near radius must be positive, got {near}")
     n, dim = int(x.shape[0]), int(x.shape[1])
     if n < 2:
-        return _empty(bk, n, radius, x.dtype)
+        return _with_near(_empty(bk, n, radius, x.dtype), near)
     if method not in ("auto", "xp"):
         raise ValueError(f"unknown neighbour method {method!r}")
     split = int(cell_split if cell_split is not None else getattr(bk, "cell_split", 1))
@@ -148,7 +188,7 @@ def find_pairs(
         if not bool(bk.xp.isfinite(x).all()):
             raise ValueError("positions contain NaN or inf")
         i, j, r = native(x, float(radius))
-        return Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk)
+        return _with_near(Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk), near)
     budget = int(max_candidates or DEFAULT_MAX_CANDIDATES.get(bk.name, 1 << 22))
 
     lo_h, hi_h = bk.bounds(x)
@@ -173,8 +213,15 @@ def find_pairs(
     if cell_pairs is not None and (2 * split + 1) ** (dim - 1) <= 32:
         # compiled expansion (a warp per particle, a lane per row, count then fill); the same
         # pairs in the same order as the chunked xp code below, which the tests check
-        i, j, r, indptr = cell_pairs(x, order, sorted_keys, strides, float(radius), split, lo_h, table)
-        return Pairs(i, j, r, indptr, n, radius, bk)
+        rn = float(near) if near is not None and near < radius else None
+        i, j, r, indptr, rows = cell_pairs(
+            x, order, sorted_keys, strides, float(radius), split, lo_h, table, rn
+        )
+        p = Pairs(i, j, r, indptr, n, radius, bk)
+        if rows is not None:
+            p.near = NearRows(*rows, rn)
+            return p
+        return _with_near(p, near)
 
     # One row of 2 split + 1 x-adjacent cells per (dy, dz) offset: keys [k - split, k + split].
     rows = list(itertools.product(range(-split, split + 1), repeat=dim - 1))
@@ -206,7 +253,7 @@ def find_pairs(
     cum = xp.cumsum(per_particle)
     total = int(bk.to_host(cum[-1]))
     if total == 0:
-        return _empty(bk, n, radius, x.dtype)
+        return _with_near(_empty(bk, n, radius, x.dtype), near)
     n_chunks = -(-total // budget)
     if n_chunks > 1:
         marks = xp.arange(1, n_chunks, dtype=xp.int64) * budget
@@ -245,11 +292,11 @@ def find_pairs(
         out_j.append(cand[keep])
         out_r.append(r[keep])
     if not out_i:
-        return _empty(bk, n, radius, x.dtype)
+        return _with_near(_empty(bk, n, radius, x.dtype), near)
     i = xp.concatenate(out_i) if len(out_i) > 1 else out_i[0]
     j = xp.concatenate(out_j) if len(out_j) > 1 else out_j[0]
     r = xp.concatenate(out_r) if len(out_r) > 1 else out_r[0]
-    return Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk)
+    return _with_near(Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk), near)
 
 
 def brute_force_pairs(positions: np.ndarray, radius: float) -> set[tuple[int, int]]:

@@ -176,6 +176,13 @@ NUMERICS = {
         bool,
         "use the backend's fused pair kernels where it has them (the GPU); false runs the plain array code",
     ),
+    "near_rows": Param(
+        "near_rows",
+        True,
+        bool,
+        "fused kernels: the search also keeps each row's pairs within re_n (+ skin), which the "
+        "density, pressure-gradient and collision kernels walk instead of whole rows",
+    ),
     "collision": Param("collision", True, bool, "collision model for too-close particles"),
     "collision_distance": Param(
         "collision_distance", 0.5, float, "collision distance, in l0", check=positive

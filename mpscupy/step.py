@@ -85,6 +85,7 @@ class MPSMethod:
         self.maxiter = p.get("maxiter")
         self.timing = timing
         self.fast = bool(p.get("fast_kernels", True))
+        self.near_rows = bool(p.get("near_rows", True))
 
     # -- time step ---------------------------------------------------------------
     def time_step(self, max_speed: float) -> tuple[float, str]:
@@ -130,10 +131,17 @@ class MPSMethod:
             or prm["pressure_gradient"] == "sym"
         )
         kern = bk.kernels if self.fast and not plain else None
+        # the fused kernels of the short-radius stages (density and gradient at re_n, the
+        # collision distance) walk each row's pairs within that radius only, which the search
+        # writes beside the whole rows: at re_n = 2.1 l0 and a 3.6 l0 search, 38% of each row
+        near_r = None
+        if kern is not None and self.near_rows:
+            near_r = max([self.re_n] + [s.reach for s in self.corrections])
 
         # 1. neighbours at r^n; the skin lets the same pairs serve r* below
         with timed(timings, "neighbors"):
-            pairs = find_pairs(x, self.re_max + self.skin, bk)
+            near_n = None if near_r is None else near_r + self.skin
+            pairs = find_pairs(x, self.re_max + self.skin, bk, near=near_n)
             f0 = int(bk.to_host(pairs.indptr[nb]))  # fluid rows are the tail of the pair list
             # (a copy of the pair-sized row index only where there are boundary rows to skip,
             # and only for stages without a kernel: the fused ones read the CSR rows)
@@ -179,8 +187,9 @@ class MPSMethod:
                 and all(hasattr(s, "correct_fused") for s in self.corrections)
             ):
                 # one warp a fluid row, nothing pair-sized built
+                rows = pairs.near if pairs.near is not None else pairs
                 for stage in self.corrections:
-                    du = stage.correct_fused(kern, x_star, u_star, pairs, nb, st.n_fluid, d)
+                    du = stage.correct_fused(kern, x_star, u_star, rows, nb, st.n_fluid, d)
                     u_star[fl] += du
                     x_star[fl] += dt * du
             elif self.corrections:
@@ -202,7 +211,7 @@ class MPSMethod:
             disp = x_star[fl] - x[fl]
             moved = math.sqrt(float(bk.to_host((disp * disp).sum(axis=1).max()))) if st.n_fluid else 0.0
             if 2.0 * moved > self.skin:
-                pairs = find_pairs(x_star, self.re_max, bk)
+                pairs = find_pairs(x_star, self.re_max, bk, near=near_r)
                 rebuilds = 2
             if kern is None:
                 dx_star, r_star = pairs.update(x_star)
@@ -378,8 +387,10 @@ class MPSMethod:
         n, nd, nb, d, l0 = st.n, st.n_dummy, st.n_boundary, st.dim, self.l0
         rmin = R_MIN * l0
         m = n - nd
+        # the rows within re_n (+ skin) where the search kept them (NearRows), else whole rows
+        rows = pairs.near if pairs.near is not None else pairs
         with timed(timings, "density"):
-            n_star = kern.density(x_star, pairs.indptr, pairs.j, nd, m, d, self.re_n, rmin)
+            n_star = kern.density(x_star, rows.indptr, rows.j, nd, m, d, self.re_n, rmin)
             surface = free_surface(n_star, self.n0, float(self.params["beta"]))
         with timed(timings, "assembly"):
             system = ppe_operator(
@@ -401,8 +412,8 @@ class MPSMethod:
             grad, rf, _ = kern.pressure_gradient(
                 x_star,
                 p_all,
-                pairs.indptr,
-                pairs.j,
+                rows.indptr,
+                rows.j,
                 nb,
                 nd,
                 st.n_fluid,

@@ -152,4 +152,6 @@ def test_signatures_are_read_from_the_package_kernels():
     assert sigs["mps_density"][3] == ("int", False, "int")  # row0
     assert sigs["mps_ppe_build"][-2] == ("void", True, "void*")  # val: float32 or float64
     pairs = emu.kernel_signatures(PAIR_SOURCE)["cell_pairs"]  # its list carries // comments
-    assert len(pairs) == 21 and pairs[0] == ("double", True, "const double*")
+    assert len(pairs) == 26 and pairs[0] == ("double", True, "const double*")
+    assert pairs[21] == ("double", False, "double")  # rnear, after the whole rows' outputs
+    assert pairs[-1] == ("double", True, "double*")  # the near rows' distances

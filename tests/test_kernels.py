@@ -316,6 +316,34 @@ def test_pressure_gradient_kernel_equals_xp(fast):
     np.testing.assert_allclose(np.linalg.norm(xh[jm] - xh[nb + np.arange(nf)], axis=1), want_min, rtol=1e-12)
 
 
+@pytest.mark.parametrize(
+    "scene,params",
+    [
+        ("dam-break", {"dim": 2, "l0": 0.01}),
+        ("impinging-jets", {"preset": "demo", "jet_length": 0.0015}),
+        # a thin skin: the list is rebuilt at r* every step, where the near rows have no slack
+        ("impinging-jets", {"preset": "demo", "jet_length": 0.0015, "skin": 0.02}),
+    ],
+)
+def test_near_rows_change_only_the_order_of_the_sums(fast, scene, params):
+    """The fused step walking each row's pairs within re_n + skin (``near_rows``, the default)
+    against the same step walking whole rows: only the order of the warp sums differs."""
+    runs = []
+    for flag in (True, False):
+        sim = Simulation(make_case(scene, {**params, "near_rows": flag}), backend=fast)
+        for _ in range(4):
+            rep = sim.step()
+        runs.append((sim.state, rep))
+    (a, ra), (b, rb) = runs
+    assert ra.solver_iterations > 0 and ra.n_surface == rb.n_surface
+    assert ra.neighbor_rebuilds == rb.neighbor_rebuilds == (2 if "skin" in params else 1)
+    assert ra.min_distance == pytest.approx(rb.min_distance, rel=1e-12)
+    bk, n = fast, a.n
+    close(a.position[:n], b.position[:n], bk, rtol=1e-12, atol=1e-15)
+    close(a.velocity[:n], b.velocity[:n], bk, rtol=1e-8, atol=1e-11)
+    close(a.pressure[:n], b.pressure[:n], bk, rtol=1e-7, atol=1e-10)
+
+
 #: a square drop on the kernel path: the drop's own defaults (sym gradient, ghost surface) have
 #: no kernel, so take the ones that do
 KERNEL_DROP = {

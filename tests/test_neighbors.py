@@ -173,3 +173,44 @@ def test_fast_path_equals_xp_version(searcher, dim, split):
     if getattr(bk.kernels, "name", None) == "cuda":
         np.testing.assert_array_equal(bk.to_host(a.j), bk.to_host(b.j))
         np.testing.assert_allclose(bk.to_host(a.r), bk.to_host(b.r), rtol=1e-15)
+
+
+@pytest.mark.parametrize("split", [1, 2])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_near_rows_are_the_rows_pairs_within_the_near_radius(searcher, dim, split):
+    """``near``: each row's pairs closer than the near radius, in the row's own order, as
+    their own CSR; the CUDA kernel writes them in its passes, the other paths select them."""
+    bk = searcher
+    rng = np.random.default_rng(5 + dim)
+    g = np.stack(np.meshgrid(*[np.arange(9.0)] * dim, indexing="ij"), -1).reshape(-1, dim)
+    # a lattice (exact ties at r = 1 and r = 2: near is strict, r < 2 leaves those out), a
+    # jittered copy, and two far points with no neighbour at all (empty rows)
+    far = np.full((2, dim), 100.0)
+    far[1, 0] = 150.0
+    for x in (g, g + rng.uniform(-0.2, 0.2, g.shape)):
+        x = np.concatenate([x, far])
+        for method in ("xp", "auto"):
+            p = find_pairs(bk.asarray(x), 3.6, bk, method=method, cell_split=split, near=2.0)
+            indptr, j, r = (bk.to_host(a) for a in (p.indptr, p.j, p.r))
+            nr = p.near
+            assert nr.radius == 2.0
+            n_ptr, n_j, n_r = (bk.to_host(a) for a in (nr.indptr, nr.j, nr.r))
+            assert n_ptr[0] == 0 and n_ptr[-1] == len(n_j) and np.all(np.diff(n_ptr) >= 0)
+            assert n_ptr[-1] == n_ptr[-2] == n_ptr[-3]  # the far points' rows are empty
+            for a in range(len(x)):
+                row = slice(indptr[a], indptr[a + 1])
+                keep = r[row] < 2.0
+                np.testing.assert_array_equal(n_j[n_ptr[a] : n_ptr[a + 1]], j[row][keep])
+                np.testing.assert_array_equal(n_r[n_ptr[a] : n_ptr[a + 1]], r[row][keep])
+            # the same pairs as a search at the near radius itself
+            q = find_pairs(bk.asarray(x), 2.0, bk, method=method, cell_split=split)
+            assert len(n_j) == len(q) > 0
+            np.testing.assert_array_equal(n_ptr, bk.to_host(q.indptr))
+    # a near radius at or above the search radius is the whole list; a bad one is refused
+    x = bk.asarray(g)
+    p = find_pairs(x, 1.5, bk, near=2.0)
+    assert p.near.j is p.j and p.near.indptr is p.indptr
+    assert find_pairs(x, 1.5, bk).near is None
+    with pytest.raises(ValueError, match="near"):
+        find_pairs(x, 1.5, bk, near=0.0)
+    assert find_pairs(x[:1], 1.5, bk, near=1.0).near.j.shape == (0,)

@@ -366,7 +366,8 @@ class CudaKernels:
         split: int,
         lo: Any,
         table: Any = None,
-    ) -> tuple[Any, Any, Any, Any]:
+        near: float | None = None,
+    ) -> tuple[Any, Any, Any, Any, Any]:
         """The candidate expansion and distance filter of the cell-list search, in two kernel passes.
 
         One warp per particle in cell order (``order``, ``sorted_keys`` from the xp code's
@@ -376,21 +377,31 @@ class CudaKernels:
         edge radius / split, binned from the origin ``lo``), without its (n, rows) start/end
         tables or any O(candidates) temporaries. ``table`` (int32, n_cells + 1: the first slot of
         every cell key) replaces the binary searches for the rows' bounds where given.
+        Returns i, j, r, the row pointer and, where ``near`` is given, the rows of the pairs
+        closer than ``near`` as (row pointer, j, r) from the same two passes (else None).
         """
         xp = self.xp
+        n = int(x.shape[0])
         offsets, counts, launch = self._pair_launch(x, order, sorted_keys, strides, radius, split, lo, table)
-        launch(0, offsets, counts, None)
+        if near is not None:
+            n_off, n_cnt = xp.zeros(n + 1, dtype=np.int64), xp.empty(n, dtype=np.int32)
+        launch(0, offsets, counts, None, None if near is None else (n_off, n_cnt, None, near))
         xp.cumsum(counts, out=offsets[1:])
         m = int(offsets[-1])
-        size = max(m, 1)
         out = (
-            xp.empty(size, dtype=np.int32),
-            xp.empty(size, dtype=np.int32),
-            xp.empty(size, dtype=np.float64),
+            xp.empty(max(m, 1), dtype=np.int32),
+            xp.empty(max(m, 1), dtype=np.int32),
+            xp.empty(max(m, 1), dtype=np.float64),
         )
+        rows = n_out = None
+        if near is not None:
+            xp.cumsum(n_cnt, out=n_off[1:])
+            mn = int(n_off[-1])
+            n_out = (xp.empty(max(mn, 1), dtype=np.int32), xp.empty(max(mn, 1), dtype=np.float64))
+            rows = (n_off, n_out[0][:mn], n_out[1][:mn])
         if m:
-            launch(1, offsets, counts, out)
-        return out[0][:m], out[1][:m], out[2][:m], offsets
+            launch(1, offsets, counts, out, None if near is None else (n_off, n_cnt, n_out, near))
+        return out[0][:m], out[1][:m], out[2][:m], offsets, rows
 
     def _pair_launch(
         self,
@@ -404,7 +415,8 @@ class CudaKernels:
         table: Any = None,
     ):
         """The row pointer and count buffers of the two ``cell_pairs`` passes and their launcher
-        (benchmarks/profile_neighbors.py times the pieces through it)."""
+        (benchmarks/profile_neighbors.py times the pieces through it). The launcher's ``near``,
+        where given, is (near row pointer, near counts, (near j, near r) or None, radius)."""
         xp = self.xp
         n, dim = int(x.shape[0]), int(x.shape[1])
         xs = xp.ascontiguousarray(xp.asarray(x, dtype=np.float64)[order])
@@ -421,6 +433,7 @@ class CudaKernels:
         rmax2 = rmax * rmax * (1.0 + 1e-12)
         offsets = xp.zeros(n + 1, dtype=np.int64)
         dummy_i, dummy_r = xp.zeros(1, dtype=np.int32), xp.zeros(1, dtype=np.float64)
+        dummy_o = xp.zeros(1, dtype=np.int64)
         args = (xs, order32, skeys, np.int64(s1), np.int64(s2), np.int32(n), np.int32(dim))
         args += (np.float64(rmax), np.float64(rmax2))
         # the binning's cell edge and origin, for the kernel's test of rows out of reach
@@ -429,8 +442,14 @@ class CudaKernels:
         tab = xp.zeros(1, dtype=np.int32) if table is None else xp.ascontiguousarray(table, dtype=np.int32)
         args += (tab, np.int32(table is not None))
 
-        def launch(fill: int, offsets: Any, counts: Any, out: Any) -> None:
+        def launch(fill: int, offsets: Any, counts: Any, out: Any, near: Any = None) -> None:
             oi, oj, orr = out if out is not None else (dummy_i, dummy_i, dummy_r)
-            kern((blocks,), (threads,), (*args, np.int32(fill), offsets, counts, oi, oj, orr))
+            if near is None:
+                tail = (np.float64(0.0), dummy_i, dummy_o, dummy_i, dummy_r)
+            else:
+                n_off, n_cnt, n_out, rn = near
+                nj, nr = n_out if n_out is not None else (dummy_i, dummy_r)
+                tail = (np.float64(rn), n_cnt, n_off, nj, nr)
+            kern((blocks,), (threads,), (*args, np.int32(fill), offsets, counts, oi, oj, orr, *tail))
 
         return offsets, counts, launch

@@ -583,7 +583,11 @@ extern "C" __global__ void cell_pairs(
     const int split, const double h, const double lo_y, const double lo_z,  // cells of edge h = rmax / split
     const int* __restrict__ table, const int use_table,  // first slot of each cell key (n_cells + 1)
     const int fill, const long long* __restrict__ offsets,  // fill = 0: counting pass
-    int* __restrict__ counts, int* __restrict__ out_i, int* __restrict__ out_j, double* __restrict__ out_r)
+    int* __restrict__ counts, int* __restrict__ out_i, int* __restrict__ out_j, double* __restrict__ out_r,
+    // the near rows (rnear > 0): the pairs with r < rnear again, in the same order, as their own
+    // CSR (counts_near, offsets_near, out_nj, out_nr); rnear <= 0: none, the four unread
+    const double rnear, int* __restrict__ counts_near, const long long* __restrict__ offsets_near,
+    int* __restrict__ out_nj, double* __restrict__ out_nr)
 {
     /* One warp per particle, the warps in cell order (neighbouring warps read the same cells).
        With cells of edge rmax / split, the (2 split + 1)^(d-1) rows of 2 split + 1 x-adjacent
@@ -595,7 +599,9 @@ extern "C" __global__ void cell_pairs(
        split = 2 reads about half the candidates of split = 1). The lanes then stride over each
        row's slots together, so the reads of xs are coalesced, and a ballot keeps the accepted
        pairs in slot order: each row comes out exactly as the xp expansion writes it (a skipped
-       row has no pairs). */
+       row has no pairs). A second ballot keeps the pairs closer than rnear in a second CSR, in
+       the same order: the kernels of the short-radius stages (number density and pressure
+       gradient at re_n, collision) walk those rows instead of the whole search radius's. */
     const int lane = threadIdx.x & 31;
     const long long slot = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5;
     if (slot >= n) return;  // warp-uniform
@@ -632,8 +638,11 @@ extern "C" __global__ void cell_pairs(
             }
         }
     }
+    const bool want_near = rnear > 0.0;
+    const unsigned int below = (1u << lane) - 1u;  // the lanes before this one
     long long w = fill ? offsets[p] : 0;
-    int count = 0;
+    long long wn = fill && want_near ? offsets_near[p] : 0;
+    int count = 0, count_near = 0;
     for (int c = 0; c < nrows; ++c) {
         const long long s = __shfl_sync(0xffffffffu, start, c);
         const long long e = __shfl_sync(0xffffffffu, end, c);
@@ -656,15 +665,29 @@ extern "C" __global__ void cell_pairs(
             }
             const unsigned int mask = __ballot_sync(0xffffffffu, take);
             if (fill && take) {
-                const long long at = w + __popc(mask & ((1u << lane) - 1u));
+                const long long at = w + __popc(mask & below);
                 out_i[at] = p;
                 out_j[at] = j;
                 out_r[at] = r;
             }
             w += __popc(mask);
             count += __popc(mask);
+            if (want_near) {  // the same for the whole warp
+                const bool close = take && r < rnear;
+                const unsigned int nmask = __ballot_sync(0xffffffffu, close);
+                if (fill && close) {
+                    const long long at = wn + __popc(nmask & below);
+                    out_nj[at] = j;
+                    out_nr[at] = r;
+                }
+                wn += __popc(nmask);
+                count_near += __popc(nmask);
+            }
         }
     }
-    if (!fill && lane == 0) counts[p] = count;
+    if (!fill && lane == 0) {
+        counts[p] = count;
+        if (want_near) counts_near[p] = count_near;
+    }
 }
 """

@@ -127,10 +127,11 @@ class CupyBackend(Backend):
         split: int,
         lo: Any,
         table: Any = None,
-    ) -> tuple[Any, Any, Any, Any]:
+        near: float | None = None,
+    ) -> tuple[Any, Any, Any, Any, Any]:
         """The cell-list search's candidate expansion in the ``cell_pairs`` kernel
         (:meth:`mpscupy.backends.cuda_kernels.CudaKernels.cell_pairs`)."""
-        return self.kernels.cell_pairs(x, order, sorted_keys, strides, radius, split, lo, table)
+        return self.kernels.cell_pairs(x, order, sorted_keys, strides, radius, split, lo, table, near)
 
     def _pair_launch(self, *args: Any) -> Any:
         """Its buffers and launcher, for benchmarks/profile_neighbors.py."""

@@ -38,6 +38,8 @@ class Collision(Stage):
     def correct_fused(
         self, kernels: Any, x_star: Any, u_star: Any, pairs: Any, nb: int, nf: int, dim: int
     ) -> Any:
-        """:meth:`correct` through the backend's kernels, over the whole neighbour list at r^n
-        (which holds every pair within reach at r*: the step rebuilds it otherwise)."""
+        """:meth:`correct` through the backend's kernels, over the neighbour rows at r^n (the
+        whole list, or its rows within reach + skin: either holds every pair within reach at
+        r*, since the step rebuilds the list otherwise). ``pairs``: anything with CSR
+        ``indptr`` and ``j`` (:class:`~mpscupy.neighbors.Pairs` or ``NearRows``)."""
         return kernels.collision(x_star, u_star, pairs.indptr, pairs.j, nb, nf, dim, self.dist, 1.0 + self.e)
