@@ -99,6 +99,14 @@ def main() -> None:
     record(
         "find_pairs (whole)", _median_ms(bk, lambda: find_pairs(x, radius, bk), args.repeat), pairs=len(pairs)
     )
+    # with the step's near rows (re_n + skin, and the collision distance: what Step.advance asks)
+    near = max([stepper.re_n] + [s.reach for s in stepper.corrections]) + stepper.skin
+    np_ = find_pairs(x, radius, bk, near=near)
+    record(
+        f"find_pairs + near rows ({near / l0:.2f} l0)",
+        _median_ms(bk, lambda: find_pairs(x, radius, bk, near=near), args.repeat),
+        pairs=len(np_.near.j),
+    )
     record("isfinite.all + host", _median_ms(bk, lambda: bool(xp.isfinite(x).all()), args.repeat))
     record(
         "min/max + host",
