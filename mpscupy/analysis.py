@@ -486,6 +486,32 @@ def _mean_sem(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return mean, sem, cnt
 
 
+def effective_standard_error(values: Any, max_rho: float = 0.9) -> dict[str, float]:
+    """Standard error of the mean of a time series of snapshot values, allowing for the
+    correlation between neighbouring snapshots.
+
+    Treating the series as AR(1) with lag-1 autocorrelation rho (estimated, clipped to
+    [0, ``max_rho``]), its n values hold n_eff = n (1 - rho) / (1 + rho) independent ones, and
+    the standard error is std(ddof=1) / sqrt(n_eff). The q_sem of :func:`analyze_run` is the
+    rho = 0 case, which understates the error of a spray whose sheet breaks up more slowly
+    than the snapshots come. Non-finite values are dropped. Returns n, mean, sem (naive),
+    rho, n_eff and sem_eff; fewer than three values give NaN for the last four.
+    """
+    v = np.asarray(values, dtype=np.float64).ravel()
+    v = v[np.isfinite(v)]
+    n = int(v.size)
+    out = {"n": float(n), "mean": float(v.mean()) if n else math.nan}
+    if n < 3:
+        return {**out, "sem": math.nan, "rho": math.nan, "n_eff": float(n), "sem_eff": math.nan}
+    d = v - v.mean()
+    den = float((d * d).sum())
+    rho = float((d[:-1] * d[1:]).sum() / den) if den > 0 else 0.0
+    r = min(max(rho, 0.0), float(max_rho))
+    n_eff = n * (1.0 - r) / (1.0 + r)
+    sd = float(v.std(ddof=1))
+    return {**out, "sem": sd / math.sqrt(n), "rho": rho, "n_eff": n_eff, "sem_eff": sd / math.sqrt(n_eff)}
+
+
 def _attr_value(v: Any) -> Any:
     # netCDF attributes hold numbers and strings only
     if isinstance(v, bool):

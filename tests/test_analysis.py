@@ -521,3 +521,34 @@ def test_combine_series_equals_one_analysis_of_all_snapshots(tmp_path):
     assert later.attrs["from_time"] == 2e-3 and later.attrs["from_time_rule"] == "given"
     with pytest.raises(InputError, match="no snapshot at or after"):
         combine_series([first, second], from_time=1.0)
+
+
+def test_effective_standard_error_of_correlated_snapshots():
+    """An AR(1) series (rho 0.7): the spread of its mean over many realisations is what the
+    n_eff standard error says, and about sqrt((1 + rho) / (1 - rho)) = 2.4 times the naive one."""
+    from mpscupy.analysis import effective_standard_error
+
+    rng = np.random.default_rng(3)
+    rho, n, runs = 0.7, 200, 400
+    means, sem, sem_eff, rhos = [], [], [], []
+    for _ in range(runs):
+        e = rng.standard_normal(n)
+        v = np.empty(n)
+        v[0] = e[0] / np.sqrt(1 - rho**2)
+        for k in range(1, n):
+            v[k] = rho * v[k - 1] + e[k]
+        s = effective_standard_error(v)
+        means.append(s["mean"])
+        sem.append(s["sem"])
+        sem_eff.append(s["sem_eff"])
+        rhos.append(s["rho"])
+    spread = float(np.std(means))
+    assert np.mean(rhos) == pytest.approx(rho, abs=0.03)
+    assert np.mean(sem_eff) == pytest.approx(spread, rel=0.12)
+    assert np.mean(sem) < 0.5 * spread  # the naive error is far too small
+    # independent values: n_eff stays n (rho clipped at 0) and the two errors agree
+    s = effective_standard_error(rng.standard_normal(2000))
+    assert s["n_eff"] == pytest.approx(2000, rel=0.1) and s["sem_eff"] == pytest.approx(s["sem"], rel=0.06)
+    # NaNs are dropped; fewer than three values have no estimate
+    s = effective_standard_error([1.0, np.nan, 2.0])
+    assert s["n"] == 2 and s["mean"] == 1.5 and math.isnan(s["sem_eff"])
