@@ -495,7 +495,8 @@ def effective_standard_error(values: Any, max_rho: float = 0.9) -> dict[str, flo
     the standard error is std(ddof=1) / sqrt(n_eff). The q_sem of :func:`analyze_run` is the
     rho = 0 case, which understates the error of a spray whose sheet breaks up more slowly
     than the snapshots come. Non-finite values are dropped. Returns n, mean, sem (naive),
-    rho, n_eff and sem_eff; fewer than three values give NaN for the last four.
+    rho, n_eff and sem_eff; with fewer than three values sem, rho and sem_eff are NaN (no
+    correlation can be estimated) and n_eff is n.
     """
     v = np.asarray(values, dtype=np.float64).ravel()
     v = v[np.isfinite(v)]
@@ -534,8 +535,10 @@ def analyze_run(
     in time) is analysed with :func:`spray_metrics` on its fluid particles (kind 0) and
     the run's l0 (run.json ``parameters.l0``). The dataset holds the series along
     ``time`` (with ``step``), and per averaged quantity q (breakup_length, spray_angle,
-    smd, n_droplets) ``q_mean``, ``q_sem`` (std with ddof=1 over sqrt(n)) and ``q_count``
-    over the finite values (the paper takes each station's SMD as the mean over times),
+    smd, n_droplets) ``q_mean``, ``q_sem`` (std with ddof=1 over sqrt(n)), ``q_count``
+    over the finite values (the paper takes each station's SMD as the mean over times), and
+    ``q_sem_eff`` / ``q_n_eff`` (:func:`effective_standard_error`: neighbouring snapshots are
+    correlated, so ``q_sem`` understates the error of the mean),
     plus ``size_histogram_total``; attrs carry the run's parameters, device and version.
     ``metric_options`` go to :func:`spray_metrics`. A missing or damaged run -> InputError.
     """
@@ -606,20 +609,52 @@ def analyze_run(
     return ds
 
 
+#: the summary variables :func:`_summarize` derives from each AVERAGED series
+SUMMARY_SUFFIXES = ("mean", "sem", "count", "sem_eff", "n_eff")
+
+
 def _summarize(ds: xarray.Dataset) -> xarray.Dataset:
-    """Add q_mean, q_sem, q_count over ``time`` for q in AVERAGED, and size_histogram_total."""
+    """Add q_mean, q_sem, q_count, q_sem_eff and q_n_eff over ``time`` for q in AVERAGED
+    (:func:`effective_standard_error` for the last two), and size_histogram_total."""
     for q in AVERAGED:
-        mean, sem, cnt = _mean_sem(ds[q].values)
+        values = np.asarray(ds[q].values, dtype=np.float64)
+        mean, sem, cnt = _mean_sem(values)
         dims = ds[q].dims[1:]
         units = ds[q].attrs["units"]
         ds[f"{q}_mean"] = (dims, mean, {"units": units, "long_name": f"mean over snapshots of {q}"})
         ds[f"{q}_sem"] = (dims, sem, {"units": units, "long_name": f"standard error of the mean of {q}"})
         ds[f"{q}_count"] = (dims, cnt, {"units": "1", "long_name": f"snapshots with a finite {q}"})
+        flat = values.reshape(values.shape[0], -1)
+        eff = [effective_standard_error(flat[:, k]) for k in range(flat.shape[1])]
+        shape = values.shape[1:]
+        ds[f"{q}_sem_eff"] = (
+            dims,
+            np.array([e["sem_eff"] for e in eff]).reshape(shape),
+            {
+                "units": units,
+                "long_name": f"standard error of the mean of {q} with the snapshots' lag-1 "
+                "autocorrelation (AR(1) effective sample size)",
+            },
+        )
+        ds[f"{q}_n_eff"] = (
+            dims,
+            np.array([e["n_eff"] for e in eff]).reshape(shape),
+            {"units": "1", "long_name": f"effective number of independent snapshots of {q}"},
+        )
     ds["size_histogram_total"] = ds["size_histogram"].sum("time")
     ds["size_histogram_total"].attrs.update(
         units="1", long_name="droplets in the slab per bin, all snapshots"
     )
     return ds
+
+
+def resummarize(ds: xarray.Dataset) -> xarray.Dataset:
+    """The spray dataset with its summary variables recomputed from its per-snapshot series
+    (for files written before a summary variable existed); the series are unchanged."""
+    derived = [f"{q}_{k}" for q in AVERAGED for k in SUMMARY_SUFFIXES] + ["size_histogram_total"]
+    out = _summarize(ds.drop_vars([v for v in derived if v in ds.variables]))
+    out.attrs.update(ds.attrs)
+    return out
 
 
 def combine_series(parts: Sequence[xarray.Dataset], from_time: float | None = None) -> xarray.Dataset:
@@ -636,7 +671,7 @@ def combine_series(parts: Sequence[xarray.Dataset], from_time: float | None = No
 
     if not parts:
         raise InputError("combine_series needs at least one spray dataset")
-    derived = [f"{q}_{k}" for q in AVERAGED for k in ("mean", "sem", "count")] + ["size_histogram_total"]
+    derived = [f"{q}_{k}" for q in AVERAGED for k in SUMMARY_SUFFIXES] + ["size_histogram_total"]
     series = [p.drop_vars([v for v in derived if v in p.variables]) for p in parts]
     ds = xr.concat(
         series,

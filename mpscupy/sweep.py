@@ -94,6 +94,9 @@ _METRICS = (
     ("spray_angle_sem", "spray_angle_sem"),
     ("smd_mean", "smd"),
     ("smd_sem", "smd_sem"),
+    ("breakup_length_sem_eff", "breakup_length_sem_eff"),
+    ("spray_angle_sem_eff", "spray_angle_sem_eff"),
+    ("smd_sem_eff", "smd_sem_eff"),
 )
 _DEFAULT_STATIONS = (0.010, 0.020)  # analysis.spray_metrics' default stations [m]
 
@@ -332,11 +335,13 @@ def _analyze(case_dir: Path, backend: str | None, from_time: float | None) -> di
     """The spray metrics of a finished case as plain lists (they travel back to the client)."""
     import xarray as xr
 
-    from mpscupy.analysis import analyze_run
+    from mpscupy.analysis import analyze_run, resummarize
 
     if _spray_reusable(case_dir, from_time):
         with xr.open_dataset(case_dir / "spray.nc", engine="h5netcdf") as f:
             ds = f.load()
+        if any(old not in ds.variables for old, _ in _METRICS):
+            ds = resummarize(ds)  # written before a summary variable existed
     else:
         ds = analyze_run(case_dir, from_time=from_time, backend=backend)
     out: dict[str, Any] = {
@@ -734,6 +739,26 @@ def _combine(
             np.stack([metric(r, "smd_sem", True) for r in res]) if n else np.zeros((0, n_st)),
             "m",
             "standard error of smd",
+        ),
+        # the same allowing for the correlation of neighbouring snapshots (analysis.
+        # effective_standard_error): the honest error bars where the sheet breaks up slowly
+        "breakup_length_sem_eff": v(
+            "case",
+            [metric(r, "breakup_length_sem_eff", False) for r in res],
+            "m",
+            "standard error of breakup_length with the snapshots' autocorrelation",
+        ),
+        "spray_angle_sem_eff": v(
+            "case",
+            [metric(r, "spray_angle_sem_eff", False) for r in res],
+            "deg",
+            "standard error of spray_angle with the snapshots' autocorrelation",
+        ),
+        "smd_sem_eff": v(
+            ("case", "station"),
+            np.stack([metric(r, "smd_sem_eff", True) for r in res]) if n else np.zeros((0, n_st)),
+            "m",
+            "standard error of smd with the snapshots' autocorrelation",
         ),
         "n_snapshots": v(
             "case",

@@ -514,6 +514,21 @@ def test_combine_series_equals_one_analysis_of_all_snapshots(tmp_path):
     ):
         np.testing.assert_array_equal(got[name].values, whole[name].values)
     assert got.attrs["n_snapshots"] == 4 and got.attrs["combined_from"] == 2
+    # the effective standard error is the series' own, station by station
+    from mpscupy.analysis import effective_standard_error, resummarize
+
+    for k in range(got.sizes["station"]):
+        e = effective_standard_error(whole.smd.values[:, k])
+        np.testing.assert_array_equal(got.smd_sem_eff.values[k], e["sem_eff"])
+        np.testing.assert_array_equal(got.smd_n_eff.values[k], e["n_eff"])
+    e = effective_standard_error(whole.spray_angle.values)
+    assert float(got.spray_angle_sem_eff) == e["sem_eff"] and float(got.spray_angle_n_eff) == e["n_eff"]
+    # a file written before these variables existed gets them from its series, the rest unchanged
+    old = whole.drop_vars([v for v in whole.variables if v.endswith(("_sem_eff", "_n_eff"))])
+    again = resummarize(old)
+    for name in ("smd_sem_eff", "spray_angle_n_eff", "smd_mean", "breakup_length_sem", "smd"):
+        np.testing.assert_array_equal(again[name].values, whole[name].values)
+    assert again.attrs == whole.attrs
     later = combine_series([first, second], from_time=2e-3)
     ref = analyze_run(tmp_path, from_time=1.5e-3, stations=RUN_STATIONS)
     np.testing.assert_array_equal(later.smd_mean.values, ref.smd_mean.values)

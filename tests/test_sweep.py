@@ -151,6 +151,14 @@ def test_two_case_sweep_then_rerun_skips(tmp_path):
     for var in ("breakup_length", "spray_angle"):
         assert ds[var].dims == ("case",) and ds[f"{var}_sem"].dims == ("case",)
     assert ds["smd"].dims == ("case", "station") and ds["smd_sem"].dims == ("case", "station")
+    assert ds["smd_sem_eff"].dims == ("case", "station") and ds["spray_angle_sem_eff"].dims == ("case",)
+    import xarray as xr
+
+    for c in range(2):  # each case's own spray.nc, carried
+        with xr.open_dataset(out / str(ds["case"].values[c]) / "spray.nc", engine="h5netcdf") as sp:
+            # (NaN here: too few snapshots to estimate a correlation; the values: test_analysis)
+            np.testing.assert_array_equal(ds["breakup_length_sem_eff"][c], sp["breakup_length_sem_eff"])
+            np.testing.assert_array_equal(ds["smd_sem_eff"].values[c], sp["smd_sem_eff"].values)
     # the paper's values sit on theta 60 / V 12.75 only; lengths in m (14.0 mm = 0.014 m)
     np.testing.assert_allclose(ds["spray_angle_experiment"].values[0], 100.5)
     np.testing.assert_allclose(ds["spray_angle_paper"].values[0], 99.98)

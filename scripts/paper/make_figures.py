@@ -13,7 +13,8 @@ next to the file:
 - ``fig12_spray_angle_vs_velocity.png``: spray angle versus V at theta = 60 deg (fig. 12)
 - ``fig13_smd_vs_velocity.png``: SMD at both stations versus V at theta = 60 deg (fig. 13)
 
-Error bars are the standard errors over the snapshots (``*_sem``). The experiment and the
+Error bars are the standard errors over the snapshots allowing for their correlation
+(``*_sem_eff``, where the dataset has them; ``*_sem`` otherwise). The experiment and the
 paper's MPS value at 60 deg / 12.75 m/s are drawn where the dataset holds them (breakup
 length and spray angle; the reference table has no SMD). Cases that failed or have no
 finite value are left out and listed in the figure's note. Given several sweeps (e.g. the
@@ -136,15 +137,23 @@ def figure(ds: Any, quantity: str, x: str, path: Path) -> Path:
     idx = np.concatenate([s[2] for s in series]) if series else np.zeros(0, dtype=int)
     for one, name, group, k in series:
         xs = one[x].values[group]
+        # neighbouring snapshots are correlated: the effective-sample-size error where recorded
+        # (too few snapshots for it: the plain one)
+        eff = f"{quantity}_sem_eff" if f"{quantity}_sem_eff" in one else f"{quantity}_sem"
+        naive = f"{quantity}_sem"
         stations = one["station"].values if quantity == "smd" else [None]
         for s, y_station in enumerate(stations):
             if y_station is None:
                 y = one[quantity].values[group] * scale
-                e = one[f"{quantity}_sem"].values[group] * scale
+                e = np.where(
+                    np.isfinite(one[eff].values[group]), one[eff].values[group], one[naive].values[group]
+                )
+                e = e * scale
                 lab = name
             else:
                 y = one[quantity].values[group, s] * scale
-                e = one[f"{quantity}_sem"].values[group, s] * scale
+                ev, nv = one[eff].values[group, s], one[naive].values[group, s]
+                e = np.where(np.isfinite(ev), ev, nv) * scale
                 lab = f"{name}, y = {y_station * 1e3:g} mm"
             ok = np.isfinite(y)
             # a mean over a single snapshot has no standard error: draw the point without a bar

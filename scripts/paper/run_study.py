@@ -43,7 +43,8 @@ def _pm(mean: float, sem: float, scale: float) -> str:
 
 
 def summary_markdown(ds: xarray.Dataset) -> str:
-    """The study's numbers as a Markdown table (means +- standard errors), then the paper's references."""
+    """The study's numbers as a Markdown table (means +- standard errors, with the snapshots'
+    correlation where the dataset records it: ``*_sem_eff``), then the paper's references."""
     a = ds.attrs
     n_st = ds.sizes["station"]
     smd_heads = " | ".join(f"SMD y = {s * 1e3:g} mm [um]" for s in ds["station"].values)
@@ -55,6 +56,12 @@ def summary_markdown(ds: xarray.Dataset) -> str:
         f"{smd_heads} |",
         "|---:|---:|---|---:|---:|---:|---:|" + "---:|" * n_st,
     ]
+
+    def err(c: dict, q: str, s: int | None = None) -> float:
+        # the standard error allowing for correlated snapshots where recorded, else the plain one
+        pick = [c[k] if s is None else c[k][s] for k in (f"{q}_sem_eff", f"{q}_sem") if k in c]
+        return next((float(v) for v in pick if np.isfinite(v)), math.nan)
+
     for i in range(ds.sizes["case"]):
         c = {k: ds[k].values[i] for k in ds.variables if ds[k].dims[:1] == ("case",)}
         cells = [
@@ -64,11 +71,17 @@ def summary_markdown(ds: xarray.Dataset) -> str:
             str(int(c["steps"])),
             # the simulation's own seconds (run.json), not the sweep task's, which a skip makes ~0
             _pm(float(c.get("run_wall_time", math.nan)), math.nan, 1.0),
-            _pm(float(c["breakup_length"]), float(c["breakup_length_sem"]), 1e3),
-            _pm(float(c["spray_angle"]), float(c["spray_angle_sem"]), 1.0),
-            *(_pm(float(c["smd"][s]), float(c["smd_sem"][s]), 1e6) for s in range(n_st)),
+            _pm(float(c["breakup_length"]), err(c, "breakup_length"), 1e3),
+            _pm(float(c["spray_angle"]), err(c, "spray_angle"), 1.0),
+            *(_pm(float(c["smd"][s]), err(c, "smd", s), 1e6) for s in range(n_st)),
         ]
         lines.append("| " + " | ".join(cells) + " |")
+    if "breakup_length_sem_eff" in ds:
+        lines += [
+            "",
+            "Errors are standard errors allowing for the correlation of neighbouring snapshots "
+            "(`*_sem_eff`; scripts/paper/series_stats.py).",
+        ]
     for i in np.flatnonzero(np.isfinite(ds["breakup_length_experiment"].values)):
         c = ds.isel(case=int(i))
         lines += [
