@@ -580,6 +580,9 @@ def _client(
             silence_logs=silence_logs,
         )
     with cluster, Client(cluster) as client:
+        from mpscupy._dask_plugins import QuietInterrupt
+
+        client.register_plugin(QuietInterrupt())
         yield client
 
 

@@ -383,3 +383,19 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     assert len(snaps[1]["theta-60"]["position"]) != len(
         snaps[1]["theta-90"]["position"]
     ) or not np.array_equal(snaps[1]["theta-60"]["position"], snaps[1]["theta-90"]["position"])
+
+
+def _sigint_ignored() -> bool:
+    import signal
+
+    return signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+
+
+def test_local_workers_leave_ctrl_c_to_the_client():
+    """Ctrl-C signals the whole process group: the local cluster's worker processes ignore it
+    (else each prints a KeyboardInterrupt traceback), the client reports it in one line."""
+    from mpscupy.sweep import _client
+
+    with _client(None, "numpy", 2, 2, logging.ERROR) as client:
+        assert list(client.run(_sigint_ignored).values()) == [True, True]
+    assert not _sigint_ignored()  # the client process itself still takes the interrupt
