@@ -713,56 +713,32 @@ def _combine(
     def v(dims: Any, data: Any, units: str, long_name: str) -> tuple[Any, Any, dict[str, str]]:
         return (dims, data, {"units": units, "long_name": long_name})
 
-    bl = [metric(r, "breakup_length", False) for r in res]
+    def per_case(key: str, units: str, long_name: str) -> tuple[Any, Any, dict[str, str]]:
+        return v("case", [metric(r, key, False) for r in res], units, long_name)
+
+    def per_station(key: str, units: str, long_name: str) -> tuple[Any, Any, dict[str, str]]:
+        data = np.stack([metric(r, key, True) for r in res]) if n else np.zeros((0, n_st))
+        return v(("case", "station"), data, units, long_name)
+
+    # *_sem_eff: the same allowing for the correlation of neighbouring snapshots (analysis.
+    # effective_standard_error), the honest error bars where the sheet breaks up slowly
+    autocorr = "with the snapshots' autocorrelation"
     data_vars: dict[str, Any] = {
-        "breakup_length": v("case", bl, "m", "sheet breakup length, mean over the steady snapshots"),
-        "breakup_length_sem": v(
-            "case",
-            [metric(r, "breakup_length_sem", False) for r in res],
-            "m",
-            "standard error of breakup_length",
+        "breakup_length": per_case(
+            "breakup_length", "m", "sheet breakup length, mean over the steady snapshots"
         ),
-        "spray_angle": v(
-            "case",
-            [metric(r, "spray_angle", False) for r in res],
-            "deg",
-            "spray angle AOB, mean over snapshots",
+        "breakup_length_sem": per_case("breakup_length_sem", "m", "standard error of breakup_length"),
+        "spray_angle": per_case("spray_angle", "deg", "spray angle AOB, mean over snapshots"),
+        "spray_angle_sem": per_case("spray_angle_sem", "deg", "standard error of spray_angle"),
+        "smd": per_station("smd", "m", "Sauter mean diameter at the station, mean over snapshots"),
+        "smd_sem": per_station("smd_sem", "m", "standard error of smd"),
+        "breakup_length_sem_eff": per_case(
+            "breakup_length_sem_eff", "m", f"standard error of breakup_length {autocorr}"
         ),
-        "spray_angle_sem": v(
-            "case", [metric(r, "spray_angle_sem", False) for r in res], "deg", "standard error of spray_angle"
+        "spray_angle_sem_eff": per_case(
+            "spray_angle_sem_eff", "deg", f"standard error of spray_angle {autocorr}"
         ),
-        "smd": v(
-            ("case", "station"),
-            np.stack([metric(r, "smd", True) for r in res]) if n else np.zeros((0, n_st)),
-            "m",
-            "Sauter mean diameter at the station, mean over snapshots",
-        ),
-        "smd_sem": v(
-            ("case", "station"),
-            np.stack([metric(r, "smd_sem", True) for r in res]) if n else np.zeros((0, n_st)),
-            "m",
-            "standard error of smd",
-        ),
-        # the same allowing for the correlation of neighbouring snapshots (analysis.
-        # effective_standard_error): the honest error bars where the sheet breaks up slowly
-        "breakup_length_sem_eff": v(
-            "case",
-            [metric(r, "breakup_length_sem_eff", False) for r in res],
-            "m",
-            "standard error of breakup_length with the snapshots' autocorrelation",
-        ),
-        "spray_angle_sem_eff": v(
-            "case",
-            [metric(r, "spray_angle_sem_eff", False) for r in res],
-            "deg",
-            "standard error of spray_angle with the snapshots' autocorrelation",
-        ),
-        "smd_sem_eff": v(
-            ("case", "station"),
-            np.stack([metric(r, "smd_sem_eff", True) for r in res]) if n else np.zeros((0, n_st)),
-            "m",
-            "standard error of smd with the snapshots' autocorrelation",
-        ),
+        "smd_sem_eff": per_station("smd_sem_eff", "m", f"standard error of smd {autocorr}"),
         "n_snapshots": v(
             "case",
             np.array([int((r.get("metrics") or {}).get("n_snapshots", 0)) for r in res], dtype=np.int64),
