@@ -100,7 +100,7 @@ def main() -> None:
         "find_pairs (whole)", _median_ms(bk, lambda: find_pairs(x, radius, bk), args.repeat), pairs=len(pairs)
     )
     # with the step's near rows (re_n + skin, and the collision distance: what Step.advance asks)
-    near = max([stepper.re_n] + [s.reach for s in stepper.corrections]) + stepper.skin
+    near = stepper.re_near + stepper.skin
     np_ = find_pairs(x, radius, bk, near=near)
     record(
         f"find_pairs + near rows ({near / l0:.2f} l0)",

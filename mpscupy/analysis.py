@@ -611,6 +611,8 @@ def analyze_run(
 
 #: the summary variables :func:`_summarize` derives from each AVERAGED series
 SUMMARY_SUFFIXES = ("mean", "sem", "count", "sem_eff", "n_eff")
+#: every variable :func:`_summarize` writes (dropped before the series are summarised again)
+SUMMARY_VARIABLES = tuple(f"{q}_{k}" for q in AVERAGED for k in SUMMARY_SUFFIXES) + ("size_histogram_total",)
 
 
 def _summarize(ds: xarray.Dataset) -> xarray.Dataset:
@@ -651,8 +653,7 @@ def _summarize(ds: xarray.Dataset) -> xarray.Dataset:
 def resummarize(ds: xarray.Dataset) -> xarray.Dataset:
     """The spray dataset with its summary variables recomputed from its per-snapshot series
     (for files written before a summary variable existed); the series are unchanged."""
-    derived = [f"{q}_{k}" for q in AVERAGED for k in SUMMARY_SUFFIXES] + ["size_histogram_total"]
-    out = _summarize(ds.drop_vars([v for v in derived if v in ds.variables]))
+    out = _summarize(ds.drop_vars([v for v in SUMMARY_VARIABLES if v in ds.variables]))
     out.attrs.update(ds.attrs)
     return out
 
@@ -671,8 +672,7 @@ def combine_series(parts: Sequence[xarray.Dataset], from_time: float | None = No
 
     if not parts:
         raise InputError("combine_series needs at least one spray dataset")
-    derived = [f"{q}_{k}" for q in AVERAGED for k in SUMMARY_SUFFIXES] + ["size_histogram_total"]
-    series = [p.drop_vars([v for v in derived if v in p.variables]) for p in parts]
+    series = [p.drop_vars([v for v in SUMMARY_VARIABLES if v in p.variables]) for p in parts]
     ds = xr.concat(
         series,
         dim="time",

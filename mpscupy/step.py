@@ -79,6 +79,9 @@ class MPSMethod:
         self.corrections: list[Stage] = [s for s in stages if not s.explicit]
         radii = [self.re_n, self.re_lap] + [getattr(s, "re", 0.0) for s in stages]
         self.re_max = max(radii)
+        #: the reach of the short-radius stages (number density and gradient at re_n, the
+        #: collision distance): the radius of the near rows their fused kernels walk
+        self.re_near = max([self.re_n] + [s.reach for s in self.corrections])
         self.skin = float(p["skin"]) * l0
         self.solver = get_solver(solver, **(solver_options or {}))
         self.rtol = float(p["rtol"])
@@ -134,9 +137,7 @@ class MPSMethod:
         # the fused kernels of the short-radius stages (density and gradient at re_n, the
         # collision distance) walk each row's pairs within that radius only, which the search
         # writes beside the whole rows: at re_n = 2.1 l0 and a 3.6 l0 search, 38% of each row
-        near_r = None
-        if kern is not None and self.near_rows:
-            near_r = max([self.re_n] + [s.reach for s in self.corrections])
+        near_r = self.re_near if kern is not None and self.near_rows else None
 
         # 1. neighbours at r^n; the skin lets the same pairs serve r* below
         with timed(timings, "neighbors"):
@@ -195,8 +196,8 @@ class MPSMethod:
             elif self.corrections:
                 # only pairs within reach at r^n (plus the skin) can be within reach at r*
                 reach = max(s.reach for s in self.corrections) + self.skin
-                near = xp.nonzero(pairs.r[f0:] < reach)[0]
-                ci, cj = ctx.i[near], fj[near]
+                in_reach = xp.nonzero(pairs.r[f0:] < reach)[0]
+                ci, cj = ctx.i[in_reach], fj[in_reach]
                 dx_s = x_star[cj] - x_star[fl][ci]
                 cctx = StageContext(
                     bk, x_star, u_star, ci, cj, dx_s, _norm(bk, dx_s), st.n_fluid, fl, d, l0, dt, time

@@ -110,6 +110,17 @@ def resolution_label(ds: Any) -> str:
     return f"d/l0 = {d / l0:.3g}" if np.isfinite(l0) else "d/l0 unknown"
 
 
+def standard_error(ds: Any, quantity: str) -> np.ndarray:
+    """The error bar of ``quantity`` per case (and station): ``*_sem_eff``, the standard error
+    allowing for correlated snapshots, where the dataset has it and it is finite (three
+    snapshots at least), else ``*_sem``."""
+    naive = np.asarray(ds[f"{quantity}_sem"].values, dtype=np.float64)
+    if f"{quantity}_sem_eff" not in ds:
+        return naive
+    eff = np.asarray(ds[f"{quantity}_sem_eff"].values, dtype=np.float64)
+    return np.where(np.isfinite(eff), eff, naive)
+
+
 def figure(ds: Any, quantity: str, x: str, path: Path) -> Path:
     """One PNG: ``quantity`` (with sem error bars) versus ``x`` along its series, with the references.
 
@@ -137,23 +148,16 @@ def figure(ds: Any, quantity: str, x: str, path: Path) -> Path:
     idx = np.concatenate([s[2] for s in series]) if series else np.zeros(0, dtype=int)
     for one, name, group, k in series:
         xs = one[x].values[group]
-        # neighbouring snapshots are correlated: the effective-sample-size error where recorded
-        # (too few snapshots for it: the plain one)
-        eff = f"{quantity}_sem_eff" if f"{quantity}_sem_eff" in one else f"{quantity}_sem"
-        naive = f"{quantity}_sem"
+        err = standard_error(one, quantity)
         stations = one["station"].values if quantity == "smd" else [None]
         for s, y_station in enumerate(stations):
             if y_station is None:
                 y = one[quantity].values[group] * scale
-                e = np.where(
-                    np.isfinite(one[eff].values[group]), one[eff].values[group], one[naive].values[group]
-                )
-                e = e * scale
+                e = err[group] * scale
                 lab = name
             else:
                 y = one[quantity].values[group, s] * scale
-                ev, nv = one[eff].values[group, s], one[naive].values[group, s]
-                e = np.where(np.isfinite(ev), ev, nv) * scale
+                e = err[group, s] * scale
                 lab = f"{name}, y = {y_station * 1e3:g} mm"
             ok = np.isfinite(y)
             # a mean over a single snapshot has no standard error: draw the point without a bar

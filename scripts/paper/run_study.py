@@ -25,7 +25,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
 sys.path.insert(0, str(HERE))
 
-from make_figures import make_figures  # noqa: E402
+from make_figures import make_figures, standard_error  # noqa: E402
 
 from mpscupy.errors import MpsError  # noqa: E402
 from mpscupy.params import parse_assignments  # noqa: E402
@@ -56,12 +56,7 @@ def summary_markdown(ds: xarray.Dataset) -> str:
         f"{smd_heads} |",
         "|---:|---:|---|---:|---:|---:|---:|" + "---:|" * n_st,
     ]
-
-    def err(c: dict, q: str, s: int | None = None) -> float:
-        # the standard error allowing for correlated snapshots where recorded, else the plain one
-        pick = [c[k] if s is None else c[k][s] for k in (f"{q}_sem_eff", f"{q}_sem") if k in c]
-        return next((float(v) for v in pick if np.isfinite(v)), math.nan)
-
+    err = {q: standard_error(ds, q) for q in ("breakup_length", "spray_angle", "smd")}
     for i in range(ds.sizes["case"]):
         c = {k: ds[k].values[i] for k in ds.variables if ds[k].dims[:1] == ("case",)}
         cells = [
@@ -71,9 +66,9 @@ def summary_markdown(ds: xarray.Dataset) -> str:
             str(int(c["steps"])),
             # the simulation's own seconds (run.json), not the sweep task's, which a skip makes ~0
             _pm(float(c.get("run_wall_time", math.nan)), math.nan, 1.0),
-            _pm(float(c["breakup_length"]), err(c, "breakup_length"), 1e3),
-            _pm(float(c["spray_angle"]), err(c, "spray_angle"), 1.0),
-            *(_pm(float(c["smd"][s]), err(c, "smd", s), 1e6) for s in range(n_st)),
+            _pm(float(c["breakup_length"]), float(err["breakup_length"][i]), 1e3),
+            _pm(float(c["spray_angle"]), float(err["spray_angle"][i]), 1.0),
+            *(_pm(float(c["smd"][s]), float(err["smd"][i, s]), 1e6) for s in range(n_st)),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     if "breakup_length_sem_eff" in ds:
