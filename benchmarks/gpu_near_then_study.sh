@@ -10,5 +10,5 @@ T0=$(date +%s)
 NUMPY=0 TEST_S=${TEST_S:-90} bash benchmarks/gpu_step_timing.sh
 if grep -qE "[0-9]+ (failed|error)" $OUT/t/pytest.log || ! grep -qE "[0-9]+ passed" $OUT/t/pytest.log; then
   export STUDY_SET="--set near_rows=false"; echo "cupy tests not clean: study with near_rows=false"; fi
-CALL_S=$(( ${UNTIL:-570} - ($(date +%s) - T0) - 25 )) bash benchmarks/study_long.sh
+FOCUS=${FOCUS:-1} CALL_S=$(( ${UNTIL:-570} - ($(date +%s) - T0) - 25 )) bash benchmarks/study_long.sh
 echo "call total $(( $(date +%s) - T0 )) s"
