@@ -50,7 +50,15 @@ if TYPE_CHECKING:  # xarray is slow to import; only the functions that build dat
 
     import xarray
 
-__all__ = ["spray_metrics", "analyze_run", "summary_table", "label_components", "equivalent_diameter"]
+__all__ = [
+    "spray_metrics",
+    "analyze_run",
+    "summary_table",
+    "label_components",
+    "equivalent_diameter",
+    "effective_standard_error",
+    "pool_independent",
+]
 
 METHODS = ("auto", "scipy", "propagation")
 #: convergence of label propagation is checked once per this many sweeps (one host sync each)
@@ -511,6 +519,39 @@ def effective_standard_error(values: Any, max_rho: float = 0.9) -> dict[str, flo
     n_eff = n * (1.0 - r) / (1.0 + r)
     sd = float(v.std(ddof=1))
     return {**out, "sem": sd / math.sqrt(n), "rho": rho, "n_eff": n_eff, "sem_eff": sd / math.sqrt(n_eff)}
+
+
+def pool_independent(means: Any, sems: Any) -> dict[str, float]:
+    """The inverse-variance weighted mean of independent estimates of one quantity.
+
+    For k runs of one case that differ only by a perturbation the chaotic spray amplifies
+    (solver tolerance, summation order), each run's time mean m_i with standard error s_i
+    (e.g. :func:`effective_standard_error`'s sem_eff) is one independent estimate. The pool
+    is m = sum(w_i m_i) / sum(w_i) with w_i = 1 / s_i^2 and standard error
+    1 / sqrt(sum(w_i)); chi2 = sum(w_i (m_i - m)^2) on k - 1 degrees of freedom, and its
+    upper-tail probability p, say whether the runs agree within their errors (a small p:
+    the perturbation changed the mean, or the errors are too small). Pairs with a
+    non-finite value or a non-positive error are dropped. Returns k, mean, sem, chi2, dof, p
+    (NaN where fewer than two remain for chi2, and everything NaN for none).
+    """
+    from scipy.stats import chi2 as _chi2
+
+    m = np.asarray(means, dtype=np.float64).ravel()
+    s = np.asarray(sems, dtype=np.float64).ravel()
+    if m.shape != s.shape:
+        raise ValueError(f"means and sems differ in length: {m.size} and {s.size}")
+    ok = np.isfinite(m) & np.isfinite(s) & (s > 0)
+    m, s = m[ok], s[ok]
+    k = int(m.size)
+    if k == 0:
+        return {"k": 0.0, "mean": math.nan, "sem": math.nan, "chi2": math.nan, "dof": 0.0, "p": math.nan}
+    w = 1.0 / (s * s)
+    mean = float((w * m).sum() / w.sum())
+    out = {"k": float(k), "mean": mean, "sem": float(1.0 / math.sqrt(w.sum())), "dof": float(k - 1)}
+    if k < 2:
+        return {**out, "chi2": math.nan, "p": math.nan}
+    c2 = float((w * (m - mean) ** 2).sum())
+    return {**out, "chi2": c2, "p": float(_chi2.sf(c2, k - 1))}
 
 
 def _attr_value(v: Any) -> Any:

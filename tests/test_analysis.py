@@ -567,3 +567,73 @@ def test_effective_standard_error_of_correlated_snapshots():
     # NaNs are dropped; fewer than three values have no estimate
     s = effective_standard_error([1.0, np.nan, 2.0])
     assert s["n"] == 2 and s["mean"] == 1.5 and math.isnan(s["sem_eff"])
+
+
+def test_pool_independent_weights_by_inverse_variance_and_tests_agreement():
+    """Three estimates of one mean with known errors: the pool is the inverse-variance mean,
+    its error matches the spread of the pooled mean over many draws, and chi2's p is small
+    only when one estimate is shifted well beyond the errors."""
+    from mpscupy.analysis import pool_independent
+
+    # by hand: 10 +- 1 and 13 +- 2 -> weights 1 and 1/4 -> (10 + 13/4) / 1.25 = 10.6, sem 1/sqrt(1.25)
+    p = pool_independent([10.0, 13.0], [1.0, 2.0])
+    assert p["mean"] == pytest.approx(10.6) and p["sem"] == pytest.approx(1 / math.sqrt(1.25))
+    assert p["chi2"] == pytest.approx(0.36 + 5.76 / 4) and p["dof"] == 1 and 0.1 < p["p"] < 0.3
+    rng = np.random.default_rng(5)
+    sems = np.array([1.0, 2.0, 0.5])
+    draws = rng.normal(4.0, sems, size=(4000, 3))
+    pooled = [pool_independent(d, sems) for d in draws]
+    means = np.array([q["mean"] for q in pooled])
+    assert np.std(means) == pytest.approx(pooled[0]["sem"], rel=0.05)
+    assert abs(means.mean() - 4.0) < 0.05
+    # under agreement p is uniform: about 5% below 0.05
+    assert np.mean([q["p"] < 0.05 for q in pooled]) == pytest.approx(0.05, abs=0.015)
+    shifted = pool_independent([4.0, 4.0, 4.0 + 10 * 0.5], sems)  # chi2 23.8 on 2 dof
+    assert shifted["p"] < 1e-4
+    # dropped pairs: a NaN mean and a zero error; one left has no chi2; none left is all NaN
+    one = pool_independent([1.0, np.nan, 3.0], [0.5, 1.0, 0.0])
+    assert one["k"] == 1 and one["mean"] == 1.0 and one["sem"] == 0.5 and math.isnan(one["p"])
+    assert math.isnan(pool_independent([], [])["mean"])
+    with pytest.raises(ValueError, match="differ in length"):
+        pool_independent([1.0, 2.0], [1.0])
+
+
+def test_realizations_script_pools_runs_and_compares_with_the_experiment(tmp_path, capsys):
+    """scripts/paper/realizations.py on two synthetic runs of 60 deg / 12.75 m/s: each run's
+    mean, the inverse-variance pool and its deviation from the experiment's 100.5 deg."""
+    import importlib.util
+    from pathlib import Path
+
+    import xarray as xr
+
+    from mpscupy.analysis import effective_standard_error, pool_independent
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "paper" / "realizations.py"
+    spec = importlib.util.spec_from_file_location("realizations", script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rng = np.random.default_rng(11)
+    files, angles = [], []
+    for k, centre in enumerate((94.0, 98.0)):
+        t = 2.4e-3 + 2e-4 * np.arange(30)
+        angle = centre + 3.0 * rng.standard_normal(t.size)
+        ds = xr.Dataset(
+            {
+                "breakup_length": ("time", 0.012 + 1e-3 * rng.standard_normal(t.size)),
+                "spray_angle": ("time", angle),
+                "smd": (("time", "station"), 4e-4 + 1e-5 * rng.standard_normal((t.size, 2))),
+            },
+            coords={"time": t, "station": [0.01, 0.02]},
+            attrs={"theta": 60.0, "velocity": 12.75},
+        )
+        path = tmp_path / f"run{k}.nc"
+        ds.to_netcdf(path, engine="h5netcdf")
+        files.append(f"{path}=run{k}")
+        angles.append(effective_standard_error(angle))
+    assert mod.main(files) == 0
+    out = capsys.readouterr().out
+    pool = pool_independent([a["mean"] for a in angles], [a["sem_eff"] for a in angles])
+    assert f"**{pool['mean']:.2f} +- {pool['sem']:.2f}**" in out
+    assert f"100.5: {100 * (pool['mean'] / 100.5 - 1):+.1f}%" in out
+    assert "| run0 | 2.4-8.2 |" in out and out.count("\n| run") == 2
+    assert mod.main([str(tmp_path / "missing.nc")]) == 2
