@@ -604,8 +604,6 @@ def test_realizations_script_pools_runs_and_compares_with_the_experiment(tmp_pat
     import importlib.util
     from pathlib import Path
 
-    import xarray as xr
-
     from mpscupy.analysis import effective_standard_error, pool_independent
 
     script = Path(__file__).resolve().parents[1] / "scripts" / "paper" / "realizations.py"
