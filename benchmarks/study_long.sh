@@ -50,8 +50,11 @@ if [ "${FINAL:-0}" = 1 ]; then
     [ -f $d/particles.h5 ] || continue
     grep -q '"status": "completed"' $d/run.json 2>/dev/null && continue
     v=$(echo $d | sed -n 's/.*velocity-\([0-9.]*\).*/\1/p'); F=$(python3 -c "print(${FROM:-2.4e-3} * 12.75 / ${v:-12.75})")
-    ( timeout ${ANALYZE_S:-150} python3 -m mpscupy analyze $d --from $F > $d/analyze_partial.log 2>&1 \
-      && mv $d/spray.nc $d/spray_partial.nc; tail -3 $d/analyze_partial.log ) &
+    # on the GPU as the sweep's own analysis (ANALYZE_BACKEND), all cases at once
+    ( timeout ${ANALYZE_S:-120} python3 -c "import sys, time; from mpscupy.analysis import analyze_run, summary_table; \
+t = time.perf_counter(); ds = analyze_run(sys.argv[1], from_time=float(sys.argv[2]), backend=sys.argv[3]); \
+print(summary_table(ds)); print(f'analysed in {time.perf_counter() - t:.1f} s')" $d $F ${ANALYZE_BACKEND:-cupy} > $d/analyze_partial.log 2>&1 \
+      && mv $d/spray.nc $d/spray_partial.nc; echo "$d: $(tail -1 $d/analyze_partial.log)" ) &
   done
   wait
 fi
