@@ -6,6 +6,7 @@
 # near_rows=false, the whole-row kernels that passed the cupy suite in session 10.
 # STUDY=0 runs the whole cupy suite after the timing instead (when the budget is too small for
 # the study to get past its start). Later calls on the warm machine: CALL_S=560 bash benchmarks/study_long.sh (FINAL=1 on the last).
+# RESERVE: seconds kept after the study for its analysis (FINAL=1) and the tar.
 # Carry [".whl", ".perf", ".label"] (.perf/base: fc3fc75, timed on both cards in session 10).
 T0=$(date +%s)
 NUMPY=0 TEST_S=${TEST_S:-90} bash benchmarks/gpu_step_timing.sh
@@ -17,5 +18,5 @@ if [ "${STUDY:-1}" = 0 ]; then
     --backend cupy -p no:cacheprovider --tb=line > $OUT/full/pytest.log 2>&1; tail -4 $OUT/full/pytest.log
   echo "call total $(( $(date +%s) - T0 )) s"; exit 0
 fi
-FOCUS=${FOCUS:-1} CALL_S=$(( ${UNTIL:-570} - ($(date +%s) - T0) - 25 )) bash benchmarks/study_long.sh
+FOCUS=${FOCUS:-1} CALL_S=$(( ${UNTIL:-570} - ($(date +%s) - T0) - ${RESERVE:-25} )) bash benchmarks/study_long.sh
 echo "call total $(( $(date +%s) - T0 )) s"

@@ -9,7 +9,7 @@
 # FOCUS=1 runs, instead of all that, 60 deg / 12.75 m/s three times side by side: rtol 1e-8 and
 # 1e-6 (.study_long_rtol/) and near_rows=false (.study_long_near/); chaos makes them independent
 # samples of one spray (the experiment comparison over three windows), and their agreement is the
-# rtol check and the near rows' check on the spray itself.
+# rtol check and the near rows' check on the spray itself (NEAR_CASE=0: the two rtol runs only).
 # The run folders stay in .study_long/ (git-ignored: kept between calls while the machine stays
 # warm), so the same command run again resumes them; each call stops itself after CALL_S s
 # (default 560) with SIGINT, which lets every case write its snapshot and stop cleanly.
@@ -32,8 +32,8 @@ if [ "${FOCUS:-0}" = 1 ]; then
   # check on the spray itself, instead of the six cases
   timeout -s INT ${CALL_S:-560} python3 -m mpscupy sweep impinging-jets --vary rtol=1e-8,1e-6 --set theta=60 --set velocity=12.75 \
     $COMMON --workers 2 --out .study_long_rtol >> .study_long_rtol/sweep.log 2>&1 &
-  timeout -s INT ${CALL_S:-560} python3 -m mpscupy sweep impinging-jets --vary near_rows=false --set theta=60 --set velocity=12.75 \
-    $COMMON --workers 1 --out .study_long_near >> .study_long_near/sweep.log 2>&1
+  [ "${NEAR_CASE:-1}" = 1 ] && timeout -s INT ${CALL_S:-560} python3 -m mpscupy sweep impinging-jets --vary near_rows=false \
+    --set theta=60 --set velocity=12.75 $COMMON --workers 1 --out .study_long_near >> .study_long_near/sweep.log 2>&1
   wait
 else
   if [ "${RTOL_CASE:-1}" = 1 ]; then
