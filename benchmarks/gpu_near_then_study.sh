@@ -14,8 +14,9 @@ if grep -qE "[0-9]+ (failed|error)" $OUT/t/pytest.log || ! grep -qE "[0-9]+ pass
   export STUDY_SET="--set near_rows=false"; echo "cupy tests not clean: study with near_rows=false"; fi
 if [ "${STUDY:-1}" = 0 ]; then
   # too little device time for the study to pass its 2.4 ms start: the whole cupy suite instead
-  mkdir -p $OUT/full; PYTHONPATH=/tmp/site:$PWD timeout $(( ${UNTIL:-570} - ($(date +%s) - T0) - 10 )) python3 -m pytest tests -q \
-    --backend cupy -p no:cacheprovider --tb=line > $OUT/full/pytest.log 2>&1; tail -4 $OUT/full/pytest.log
+  left=$(( ${UNTIL:-570} - ($(date +%s) - T0) - 10 ))
+  if [ $left -gt 60 ]; then mkdir -p $OUT/full; PYTHONPATH=/tmp/site:$PWD timeout $left python3 -m pytest tests -q \
+    --backend cupy -p no:cacheprovider --tb=line > $OUT/full/pytest.log 2>&1; tail -4 $OUT/full/pytest.log; fi
   echo "call total $(( $(date +%s) - T0 )) s"; exit 0
 fi
 FOCUS=${FOCUS:-1} CALL_S=$(( ${UNTIL:-570} - ($(date +%s) - T0) - ${RESERVE:-25} )) bash benchmarks/study_long.sh
