@@ -912,6 +912,9 @@ def run_sweep(
     times d / V (and, with a Courant-limited step, about as many steps) as faster ones; without
     it a slow case would be cut off before its spray reaches the far station.
 
+    Interrupted (KeyboardInterrupt: Ctrl-C or SIGINT), it still writes ``OUT/sweep.nc`` with the
+    cases that finished and the others as status "interrupted", then raises the interrupt again.
+
     Returns, and writes atomically to ``OUT/sweep.nc`` (h5netcdf), a Dataset with
     dimension ``case`` (coordinate: the case names) and coordinates ``theta``,
     ``velocity`` and every varied parameter along it; variables ``breakup_length`` and
@@ -973,38 +976,53 @@ def run_sweep(
         raise InputError(f"cannot write the sweep folder {out}: {exc.strerror or exc}") from None
 
     results: dict[str, dict[str, Any]] = {}
-    with _client(scheduler, backend, n_workers, len(case_list), silence_logs) as client:
-        from distributed import as_completed
+    interrupted = False
+    try:
+        with _client(scheduler, backend, n_workers, len(case_list), silence_logs) as client:
+            from distributed import as_completed
 
-        futures = []
-        name_of: dict[str, str] = {}
-        for name, values in case_list:
-            times = _case_times(sc, base, values, t_end, snapshot_every, from_time, scale_time)
-            fut = client.submit(
-                run_case,
-                scene,
-                {**base, **values},
-                # absolute: a worker's working directory need not be the client's
-                str((out / name).resolve()),
-                times[0],
-                times[1],
-                backend,
-                solver,
-                from_time=times[2],
-                key=f"mpscupy-case-{name}-{uuid.uuid4().hex[:8]}",
-                pure=False,
+            futures = []
+            name_of: dict[str, str] = {}
+            for name, values in case_list:
+                times = _case_times(sc, base, values, t_end, snapshot_every, from_time, scale_time)
+                fut = client.submit(
+                    run_case,
+                    scene,
+                    {**base, **values},
+                    # absolute: a worker's working directory need not be the client's
+                    str((out / name).resolve()),
+                    times[0],
+                    times[1],
+                    backend,
+                    solver,
+                    from_time=times[2],
+                    key=f"mpscupy-case-{name}-{uuid.uuid4().hex[:8]}",
+                    pure=False,
+                )
+                futures.append(fut)
+                name_of[fut.key] = name
+            for fut in as_completed(futures):
+                name = name_of[fut.key]
+                try:
+                    res = fut.result()
+                except Exception as exc:  # the worker died (KilledWorker), the task was cancelled, ...
+                    res = _failed_result(out / name, f"{type(exc).__name__}: {exc}")
+                results[name] = res
+                if on_result is not None:
+                    on_result(res)
+    except KeyboardInterrupt:
+        # Ctrl-C (or SIGINT from a batch system): the cases that finished keep their results in
+        # sweep.nc, the others are recorded as interrupted (a rerun resumes them), then the
+        # interrupt goes on to the caller
+        interrupted = True
+    for name, _ in case_list:
+        if name not in results:
+            res = _failed_result(
+                out / name, "interrupted before the case finished; run the sweep again to resume it"
             )
-            futures.append(fut)
-            name_of[fut.key] = name
-        for fut in as_completed(futures):
-            name = name_of[fut.key]
-            try:
-                res = fut.result()
-            except Exception as exc:  # the worker died (KilledWorker), the task was cancelled, ...
-                res = _failed_result(out / name, f"{type(exc).__name__}: {exc}")
+            res["status"] = "interrupted"
+            res["info"] = _info_summary(_run_info(out / name))
             results[name] = res
-            if on_result is not None:
-                on_result(res)
 
     options = {
         "backend": str(backend),
@@ -1020,6 +1038,8 @@ def run_sweep(
     }
     ds = _combine(scene, base, case_list, results, options)
     write_netcdf(ds, out / SWEEP_NC)
+    if interrupted:
+        raise KeyboardInterrupt
     return ds
 
 

@@ -296,6 +296,35 @@ def test_interrupted_case_is_resumed(tmp_path):
     assert list_snapshots(empty)[0][2] == 0  # from step 0
 
 
+def test_an_interrupted_sweep_still_writes_what_finished(tmp_path):
+    """Ctrl-C after the first case finished (raised from on_result, where the client is when
+    it arrives): sweep.nc holds that case's results and the other as "interrupted", the
+    interrupt reaches the caller, and a rerun finishes the sweep without redoing the first."""
+    out = tmp_path / "sweep"
+    seen = []
+
+    def stop_after_first(res):
+        seen.append(res["case"])
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        two_cases(out, n_workers=1, on_result=stop_after_first)
+    ds = read_sweep(out)
+    assert list(ds["case"].values) == ["theta-60", "theta-90"]
+    done = list(ds["case"].values).index(seen[0])
+    other = 1 - done
+    assert [str(s) for s in ds["status"].values[[done, other]]] == ["completed", "interrupted"]
+    assert ds["steps"].values[done] > 0 and ds["time"].values[done] >= T_END * (1 - 1e-9)
+    assert str(ds["error"].values[done]) == "" and "interrupted" in str(ds["error"].values[other])
+    assert str(ds["action"].values[other]) == "none"
+    assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
+
+    again = two_cases(out, n_workers=2)
+    assert list(again["status"].values) == ["completed", "completed"]
+    assert str(again["action"].values[done]) == "skipped"
+    assert str(again["action"].values[other]) in ("started", "resumed", "skipped")
+
+
 def test_a_folder_with_another_run_is_left_alone(tmp_path):
     from mpscupy import Simulation, make_case
     from mpscupy.sweep import run_case
