@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from mpscupy.analysis import effective_standard_error, pool_independent  # noqa: E402
 from mpscupy.sweep import REFERENCE_TOL, reference_values  # noqa: E402
 
-#: (label, how to get the per-snapshot series from a spray dataset, unit scale, unit, reference key)
+#: (label with unit, the per-snapshot series of a spray dataset, scale to that unit, reference quantity)
 METRICS = (
     ("breakup length [mm]", lambda ds: ds["breakup_length"].values, 1e3, "breakup_length"),
     ("spray angle [deg]", lambda ds: ds["spray_angle"].values, 1.0, "spray_angle"),
