@@ -615,11 +615,15 @@ def test_realizations_script_pools_runs_and_compares_with_the_experiment(tmp_pat
     for k, centre in enumerate((94.0, 98.0)):
         t = 2.4e-3 + 2e-4 * np.arange(30)
         angle = centre + 3.0 * rng.standard_normal(t.size)
+        # the per-snapshot series of a spray.nc written before its summary variables existed:
+        # the script summarises it as the sweep does
         ds = xr.Dataset(
             {
-                "breakup_length": ("time", 0.012 + 1e-3 * rng.standard_normal(t.size)),
-                "spray_angle": ("time", angle),
-                "smd": (("time", "station"), 4e-4 + 1e-5 * rng.standard_normal((t.size, 2))),
+                "breakup_length": ("time", 0.012 + 1e-3 * rng.standard_normal(t.size), {"units": "m"}),
+                "spray_angle": ("time", angle, {"units": "deg"}),
+                "smd": (("time", "station"), 4e-4 + 1e-5 * rng.standard_normal((t.size, 2)), {"units": "m"}),
+                "n_droplets": (("time", "station"), np.full((t.size, 2), 7), {"units": "1"}),
+                "size_histogram": (("time", "station", "size_bin"), np.ones((t.size, 2, 3), dtype=np.int64)),
             },
             coords={"time": t, "station": [0.01, 0.02]},
             attrs={"theta": 60.0, "velocity": 12.75},

@@ -4,7 +4,8 @@ Runs of one case that differ only by a perturbation the chaotic sheet amplifies 
 solver's tolerance, the order of the pair sums) give independent time means of the spray
 metrics. This reads each run's spray analysis (``spray.nc``, or ``spray_partial.nc`` of a run cut
 short), takes each metric's mean and its standard error with the snapshots' correlation
-(:func:`mpscupy.analysis.effective_standard_error` over the per-snapshot series), and prints one
+(the dataset's ``q_mean`` and ``q_sem_eff``, :func:`mpscupy.analysis.effective_standard_error`
+over the per-snapshot series, as in ``sweep.nc``), and prints one
 markdown table: every run, then the inverse-variance pool with chi2's p (a small p: the runs do
 not agree within their errors, so the perturbation is not harmless, or the errors are too
 small), and the pool against the experiment where the package's reference table has a value.
@@ -24,28 +25,37 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from mpscupy.analysis import effective_standard_error, pool_independent  # noqa: E402
+from mpscupy.analysis import SUMMARY_VARIABLES, pool_independent, resummarize  # noqa: E402
 from mpscupy.sweep import REFERENCE_TOL, reference_values  # noqa: E402
 
-#: (label with unit, the per-snapshot series of a spray dataset, scale to that unit, reference quantity)
+#: (label with unit, the spray dataset's averaged quantity, its station [m] or None, scale to the unit,
+#: reference quantity)
 METRICS = (
-    ("breakup length [mm]", lambda ds: ds["breakup_length"].values, 1e3, "breakup_length"),
-    ("spray angle [deg]", lambda ds: ds["spray_angle"].values, 1.0, "spray_angle"),
-    ("SMD 20 mm [um]", lambda ds: ds["smd"].sel(station=0.02, method="nearest").values, 1e6, None),
+    ("breakup length [mm]", "breakup_length", None, 1e3, "breakup_length"),
+    ("spray angle [deg]", "spray_angle", None, 1.0, "spray_angle"),
+    ("SMD 20 mm [um]", "smd", 0.02, 1e6, None),
 )
 
 
 def read_run(path: Path) -> tuple[dict[str, dict[str, float]], dict[str, Any]]:
-    """Each metric's effective_standard_error dict (in the table's units) and the run's attrs."""
+    """Each metric's mean, sem_eff and n_eff (in the table's units) as the run's spray dataset
+    summarises them (:func:`mpscupy.analysis.resummarize` first for a file written before
+    those variables existed, as the sweep does), and the run's attrs with its time window."""
     import xarray as xr
 
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
-        stats = {
-            name: effective_standard_error(np.asarray(get(ds), dtype=np.float64) * scale)
-            for name, get, scale, _ in METRICS
-        }
-        times = ds["time"].values
-        attrs = dict(ds.attrs)
+    with xr.open_dataset(path, engine="h5netcdf") as f:
+        ds = f.load()
+    if not set(SUMMARY_VARIABLES) <= set(ds.variables):
+        ds = resummarize(ds)
+    stats = {}
+    for name, q, station, scale, _ in METRICS:
+        at = {} if station is None else {"station": station}
+        mean, sem_eff, n_eff = (
+            float(ds[f"{q}_{v}"].sel(at, method="nearest")) for v in ("mean", "sem_eff", "n_eff")
+        )
+        stats[name] = {"mean": mean * scale, "sem_eff": sem_eff * scale, "n_eff": n_eff}
+    times = ds["time"].values
+    attrs = dict(ds.attrs)
     attrs["window"] = (float(times.min()), float(times.max())) if times.size else (np.nan, np.nan)
     return stats, attrs
 
@@ -90,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     cells = [f"**{p['mean']:.2f} +- {p['sem']:.2f}** (p {p['p']:.2f})" for p in pools]
     print("| **pooled** (chi2 p) | | " + " | ".join(cells) + " |")
     cells = []
-    for (_, _, _, key), p in zip(METRICS, pools):
+    for (*_, key), p in zip(METRICS, pools):
         ref = reference(runs[0][2], key)
         if ref is None:
             cells.append("")
