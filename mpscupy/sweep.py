@@ -1021,7 +1021,11 @@ def run_sweep(
                 out / name, "interrupted before the case finished; run the sweep again to resume it"
             )
             res["status"] = "interrupted"
-            res["info"] = _info_summary(_run_info(out / name))
+            info = _run_info(out / name)
+            res["info"] = _info_summary(info)
+            # the steps the run had written when it stopped, beside the time it reached
+            if info is not None:
+                res["steps"] = int(info.get("steps", -1))
             results[name] = res
 
     options = {

@@ -300,8 +300,14 @@ def test_an_interrupted_sweep_still_writes_what_finished(tmp_path):
     """Ctrl-C after the first case finished (raised from on_result, where the client is when
     it arrives): sweep.nc holds that case's results and the other as "interrupted", the
     interrupt reaches the caller, and a rerun finishes the sweep without redoing the first."""
+    from mpscupy import Simulation
+
     out = tmp_path / "sweep"
     seen = []
+    # both cases begun (two steps each), so the one left unfinished has a run.json to report
+    for theta in (60, 90):
+        sim = Simulation(make_case("impinging-jets", {**BASE, "theta": theta}), backend="numpy")
+        sim.run(t_end=T_END, snapshot_every=EVERY, out=out / f"theta-{theta}", max_steps=2, progress=False)
 
     def stop_after_first(res):
         seen.append(res["case"])
@@ -317,6 +323,10 @@ def test_an_interrupted_sweep_still_writes_what_finished(tmp_path):
     assert ds["steps"].values[done] > 0 and ds["time"].values[done] >= T_END * (1 - 1e-9)
     assert str(ds["error"].values[done]) == "" and "interrupted" in str(ds["error"].values[other])
     assert str(ds["action"].values[other]) == "none"
+    # the interrupted case reports the steps and time of the two-step start its run.json holds
+    info = read_run_info(out / str(ds["case"].values[other]))
+    assert ds["steps"].values[other] == info["steps"] == 2
+    assert ds["time"].values[other] == pytest.approx(info["time"]) and 0 < info["time"] < T_END
     assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
 
     again = two_cases(out, n_workers=2)
