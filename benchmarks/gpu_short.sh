@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The owed GPU work that fits a machine started late with little device time left (~150-250 s):
+# The owed GPU work that fits a machine started late with little device time left (~150-300 s):
 # first the kernel and neighbour tests on cupy (the near rows' first run on a GPU: correctness
 # before speed), then the 547k jet step of this tree against .perf/base in the same call.
 # Prepare here (git-ignored): .perf/base and .label as in gpu_verify_drop.sh; through the device

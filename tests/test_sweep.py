@@ -307,7 +307,8 @@ def test_an_interrupted_sweep_still_writes_what_finished(tmp_path):
     # both cases begun (two steps each), so the one left unfinished has a run.json to report
     for theta in (60, 90):
         sim = Simulation(make_case("impinging-jets", {**BASE, "theta": theta}), backend="numpy")
-        sim.run(t_end=T_END, snapshot_every=EVERY, out=out / f"theta-{theta}", max_steps=2, progress=False)
+        case_dir = out / case_name({"theta": theta})
+        sim.run(t_end=T_END, snapshot_every=EVERY, out=case_dir, max_steps=2, progress=False)
 
     def stop_after_first(res):
         seen.append(res["case"])
