@@ -61,6 +61,15 @@ class Pairs:
         """CSR column indices (the j of each pair, rows sorted by i)."""
         return self.j
 
+    @property
+    def kernel_rows(self) -> Any:
+        """The rows a fused kernel walks: ``near`` where the search kept it, else these rows.
+
+        Both carry ``indptr`` and ``j``; the near rows are the shorter (only pairs within
+        re_n + skin), which is what the density and collision kernels need.
+        """
+        return self.near if self.near is not None else self
+
     def __len__(self) -> int:
         return int(self.i.shape[0])
 

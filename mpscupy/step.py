@@ -188,7 +188,7 @@ class MPSMethod:
                 and all(hasattr(s, "correct_fused") for s in self.corrections)
             ):
                 # one warp a fluid row, nothing pair-sized built
-                rows = pairs.near if pairs.near is not None else pairs
+                rows = pairs.kernel_rows
                 for stage in self.corrections:
                     du = stage.correct_fused(kern, x_star, u_star, rows, nb, st.n_fluid, d)
                     u_star[fl] += du
@@ -389,7 +389,7 @@ class MPSMethod:
         rmin = R_MIN * l0
         m = n - nd
         # the rows within re_n (+ skin) where the search kept them (NearRows), else whole rows
-        rows = pairs.near if pairs.near is not None else pairs
+        rows = pairs.kernel_rows
         with timed(timings, "density"):
             n_star = kern.density(x_star, rows.indptr, rows.j, nd, m, d, self.re_n, rmin)
             surface = free_surface(n_star, self.n0, float(self.params["beta"]))
