@@ -143,7 +143,10 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from mpscupy import __version__
+
     ap = _Parser(prog="mpscupy", description="MPS liquid jets, sheets and droplets on GPU and CPU")
+    ap.add_argument("--version", action="version", version=f"mpscupy {__version__}")
     sub = ap.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("run", help="run a scene")
     r.add_argument("scene")

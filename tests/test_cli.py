@@ -133,6 +133,18 @@ def test_scenes_lists_parameters(capsys):
         assert needle in text
 
 
+def test_version_is_the_package_version():
+    import mpscupy
+
+    r = run_cli("--version")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == f"mpscupy {mpscupy.__version__}"
+    # and the installed distribution's, which pyproject reads from the same attribute
+    from importlib.metadata import version
+
+    assert version("mpscupy") == mpscupy.__version__
+
+
 def test_killed_run_keeps_its_snapshots_and_resumes(tmp_path):
     """kill -9 a real run after its second snapshot: every finished snapshot stays readable and
     `mpscupy resume` continues from the last one."""
