@@ -210,10 +210,10 @@ def test_near_rows_are_the_rows_pairs_within_the_near_radius(searcher, dim, spli
     x = bk.asarray(g)
     p = find_pairs(x, 1.5, bk, near=2.0)
     assert p.near.j is p.j and p.near.indptr is p.indptr
-    assert find_pairs(x, 1.5, bk).near is None
+    whole = find_pairs(x, 1.5, bk)
+    assert whole.near is None
     # the kernels walk the near rows where kept, else the whole rows
     assert p.kernel_rows is p.near
-    whole = find_pairs(x, 1.5, bk)
     assert whole.kernel_rows is whole
     with pytest.raises(ValueError, match="near"):
         find_pairs(x, 1.5, bk, near=0.0)
