@@ -142,6 +142,47 @@ def cell_table_by_search(xp: Any, sorted_keys: Any, n_cells: int) -> Any:
     return xp.searchsorted(sorted_keys, cells, side="left").astype(xp.int32)
 
 
+@dataclass
+class CellGrid:
+    """The search's cell grid: each particle's integer cell and linear key (x fastest)."""
+
+    key: Any
+    cell: Any
+    lo: Any
+    lo_h: np.ndarray
+    dims: list[int]
+    strides: list[int]
+
+
+def cell_keys(backend: Backend, x: Any, radius: float, split: int = 1) -> CellGrid:
+    """Cells of edge ``radius / split`` over the bounding box of ``x`` (padded by ``split``
+    empty cells on each side) and their linear keys ``cx + dims_x (cy + dims_y cz)``.
+
+    The keys :func:`find_pairs` bins by; :meth:`mpscupy.state.ParticleState.sort_by_cell`
+    orders the particles by the same keys, so that a search's rows read nearly contiguous
+    memory. One transfer (the bounds).
+    """
+    bk, xp = backend, backend.xp
+    h = float(radius) / split
+    dim = int(x.shape[1])
+    lo_h, hi_h = bk.bounds(x)
+    if not (np.all(np.isfinite(lo_h)) and np.all(np.isfinite(hi_h))):
+        raise ValueError("positions contain NaN or inf")
+    # split empty cells of padding on each side keep every neighbour key in range
+    dims = (np.floor((hi_h - lo_h) / h).astype(np.int64) + 1 + 2 * split).tolist()
+    if float(np.prod(np.asarray(dims, dtype=np.float64))) >= 2.0**62:
+        raise ValueError("domain too large for the cell grid at this radius")
+    lo = bk.asarray(lo_h)
+    cell = (xp.floor((x - lo) / h)).astype(xp.int64) + split
+    strides = [1]
+    for k in range(1, dim):
+        strides.append(strides[-1] * dims[k - 1])
+    key = cell[:, 0].copy()
+    for k in range(1, dim):
+        key += cell[:, k] * strides[k]
+    return CellGrid(key, cell, lo, lo_h, dims, strides)
+
+
 def _empty(backend: Backend, n: int, radius: float, dtype: Any) -> Pairs:
     xp = backend.xp
     e = xp.zeros(0, dtype=xp.int32)
@@ -200,21 +241,8 @@ def find_pairs(
         return _with_near(Pairs(i, j, r, _indptr(bk, i, n), n, radius, bk), near)
     budget = int(max_candidates or DEFAULT_MAX_CANDIDATES.get(bk.name, 1 << 22))
 
-    lo_h, hi_h = bk.bounds(x)
-    if not (np.all(np.isfinite(lo_h)) and np.all(np.isfinite(hi_h))):
-        raise ValueError("positions contain NaN or inf")
-    # split empty cells of padding on each side keep every neighbour key in range
-    dims = (np.floor((hi_h - lo_h) / h).astype(np.int64) + 1 + 2 * split).tolist()
-    if float(np.prod(np.asarray(dims, dtype=np.float64))) >= 2.0**62:
-        raise ValueError("domain too large for the cell grid at this radius")
-    lo = bk.asarray(lo_h)
-    cell = (xp.floor((x - lo) / h)).astype(xp.int64) + split
-    strides = [1]
-    for k in range(1, dim):
-        strides.append(strides[-1] * dims[k - 1])
-    key = cell[:, 0].copy()
-    for k in range(1, dim):
-        key += cell[:, k] * strides[k]
+    grid = cell_keys(bk, x, radius, split)
+    key, cell, lo, lo_h, dims, strides = grid.key, grid.cell, grid.lo, grid.lo_h, grid.dims, grid.strides
     order = xp.argsort(key, kind="stable") if bk.name == "numpy" else xp.argsort(key)
     sorted_keys = key[order]
     table = _cell_table(bk, sorted_keys, dims, n)

@@ -183,6 +183,15 @@ NUMERICS = {
         "fused kernels: the search also keeps each row's pairs within re_n (+ skin), which the "
         "density, pressure-gradient and collision kernels walk instead of whole rows",
     ),
+    "reorder_every": Param(
+        "reorder_every",
+        10,
+        int,
+        "every this many steps the fluid particles are sorted in memory by the neighbour search's "
+        "cell keys (the boundary once), so that pair walks read neighbours from nearly contiguous "
+        "addresses; results agree to round-off, files stay in id order (0: off)",
+        check=non_negative,
+    ),
     "collision": Param("collision", True, bool, "collision model for too-close particles"),
     "collision_distance": Param(
         "collision_distance", 0.5, float, "collision distance, in l0", check=positive

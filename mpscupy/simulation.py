@@ -97,6 +97,11 @@ class Simulation:
         outside: dict[str, float] = {}
         with timed(outside, "scene"):
             self.case.scene.before_step(self)
+        every = int(self.params.get("reorder_every") or 0)
+        if every and self.step_count % every == 0:
+            # before the guard's copies, so that a retried step restores the sorted state
+            with timed(outside, "reorder"):
+                self.reorder()
         with timed(outside, "guard"):
             vmax = self._max_speed()
             dt, limit = self.method.time_step(vmax)
@@ -148,6 +153,12 @@ class Simulation:
         if self.writer is not None:
             self.writer.add_diagnostics(row)
         return report
+
+    def reorder(self) -> None:
+        """Sort the particles in memory by the cell keys of the step's first neighbour search
+        (radius re_max + skin, the backend's cell split): :meth:`ParticleState.sort_by_cell`."""
+        m = self.method
+        self.state.sort_by_cell(m.re_max + m.skin, int(getattr(self.backend, "cell_split", 1)))
 
     def _warn_dt_clamp(self) -> None:
         """A dt_max the user asked for above a stability limit is clamped: say so once."""

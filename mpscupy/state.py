@@ -19,6 +19,8 @@ from mpscupy.backends import Backend
 
 FLUID, WALL, DUMMY = 0, 1, 2
 GROWTH = 1.5
+#: the per-particle arrays: whatever reorders, appends or removes particles moves all of them
+ARRAYS = ("position", "velocity", "pressure", "kind", "id")
 
 
 @dataclass
@@ -36,6 +38,8 @@ class ParticleState:
     n_dummy: int
     n_boundary: int
     next_id: int
+    #: the boundary blocks have been put in cell order (they never move: once is enough)
+    boundary_sorted: bool = False
 
     @classmethod
     def from_host(
@@ -104,7 +108,7 @@ class ParticleState:
             return
         new_cap = max(capacity, int(self.capacity * GROWTH) + 1)
         xp = self.backend.xp
-        for name in ("position", "velocity", "pressure", "kind", "id"):
+        for name in ARRAYS:
             old = getattr(self, name)
             new = xp.zeros((new_cap, *old.shape[1:]), dtype=old.dtype)
             new[: self.n] = old[: self.n]
@@ -138,22 +142,67 @@ class ParticleState:
         if removed == 0:
             return 0
         s = slice(self.n_boundary, self.n_boundary + m_keep)
-        for name in ("position", "velocity", "pressure", "kind", "id"):
+        for name in ARRAYS:
             arr = getattr(self, name)
             arr[s] = arr[keep]
         self.n = self.n_boundary + m_keep
         return removed
+
+    def permute(self, start: int, perm: Any) -> None:
+        """Reorder the particles of the block ``[start, start + len(perm))``: the particle at
+        ``start + perm[k]`` moves to ``start + k``, every per-particle array alike."""
+        m = int(perm.shape[0])
+        if m < 2:
+            return
+        s = slice(start, start + m)
+        src = perm + start
+        for name in ARRAYS:
+            arr = getattr(self, name)
+            arr[s] = arr[src]  # the gather copies first, so the block may be overwritten
+
+    def sort_by_cell(self, radius: float, split: int = 1) -> None:
+        """Put the fluid block in the order of the neighbour search's cell keys (x fastest;
+        :func:`mpscupy.neighbors.cell_keys` at the search radius ``radius`` and ``split``),
+        and the dummy and wall blocks too, each within itself, the first time.
+
+        Only the order in memory changes (ids stay with their particles, the layout dummy |
+        wall | fluid holds): pair walks then gather x[j], u[j] and p[j] from nearly contiguous
+        addresses. Ties keep their previous order on numpy (a stable sort).
+        """
+        from mpscupy.neighbors import cell_keys
+
+        if self.n < 2:
+            return
+        bk, xp = self.backend, self.backend.xp
+        key = cell_keys(bk, self.position[: self.n], radius, split).key
+
+        def argsort(k: Any) -> Any:
+            return xp.argsort(k, kind="stable") if bk.name == "numpy" else xp.argsort(k)
+
+        blocks = [(self.n_boundary, self.n)]
+        if not self.boundary_sorted:
+            blocks += [(0, self.n_dummy), (self.n_dummy, self.n_boundary)]
+            self.boundary_sorted = True
+        for a, b in blocks:
+            if b - a > 1:
+                self.permute(a, argsort(key[a:b]))
 
     def active(self, name: str) -> Any:
         """View of the active part of one array."""
         return getattr(self, name)[: self.n]
 
     def to_host(self) -> dict[str, np.ndarray]:
-        """Host copies of the active arrays (the snapshot content).
+        """Host copies of the active arrays in id order (the snapshot content).
 
-        Copies on every backend: numpy's ``to_host`` is the identity, and a caller that
-        keeps snapshots (time averages) must not see them change with the next step.
+        The order in memory is the solver's business (cell order, see :meth:`sort_by_cell`);
+        what leaves it is sorted by id, so that files and the callers that compare particles
+        by position in the arrays see each particle at the same place whatever the internal
+        order. Ids ascend through dummy, wall, fluid (from_host numbers them in that order,
+        inflow appends higher ones), so this is the layout of an unsorted state. Copies on
+        every backend: a caller that keeps snapshots (time averages) must not see them change.
         """
         bk = self.backend
-        keys = ("position", "velocity", "pressure", "kind", "id")
-        return {k: np.array(bk.to_host(self.active(k)), copy=True) for k in keys}
+        host = {k: np.asarray(bk.to_host(self.active(k))) for k in ARRAYS}
+        by_id = np.argsort(host["id"], kind="stable")
+        # the gather copies (numpy's to_host is the identity: the copy matters there)
+        return {k: v[by_id] for k, v in host.items()}

@@ -85,11 +85,12 @@ def test_block_at_rest_without_gravity_stays_at_rest(backend, dim):
         dt_max=1e-3,
     )
     sim = Simulation(case, backend=backend, solver="pcg-jacobi")
-    x0 = backend.to_host(sim.state.position[: sim.state.n]).copy()
+    # compared in id order: the particles' order in memory changes (reorder_every)
+    x0 = sim.state.to_host()["position"]
     for _ in range(10):
         rep = sim.step()
-    x1 = backend.to_host(sim.state.position[: sim.state.n])
-    u = backend.to_host(sim.state.velocity[: sim.state.n])
+    h = sim.state.to_host()
+    x1, u = h["position"], h["velocity"]
     assert np.abs(x1 - x0).max() < 1e-9
     assert np.abs(u).max() < 1e-9
     assert rep.max_speed < 1e-9
@@ -222,7 +223,8 @@ def test_step_reproduces_pinned_numbers(backend, scene, params, p_sum, u_sum, it
     ghost surface; the capillary scheme), a dam break (the validated scheme) and the demo jets,
     with the paper's scheme and with the mixed source and the corrective matrix: the pressures and
     speeds the step gave before its refactor (whose options these schemes spell out), to round-off
-    (bitwise on numpy, 1e-14 through the emulated kernels, which sum in another order; on a GPU
+    (1e-11 on numpy, where sorting the particles by cell changes only the order of the sums; 1e-14
+    through the emulated kernels, which sum in another order; on a GPU
     the solves' own rounding differs, to about their tolerance rtol = 1e-8)."""
     sim = Simulation(make_case(scene, params), backend=backend)
     for _ in range(5):
