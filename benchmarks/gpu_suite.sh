@@ -9,6 +9,9 @@
 #   cuda_source the fused kernels' CUDA source compiles (NVRTC/nvcc) -> OUTDIR/cuda_source.log
 #   steps       ms per step by stage, cupy x pcg-jacobi/cg, the jets at the paper's resolution
 #               (547,552 particles) and a smaller column (182,448)  -> OUTDIR/step_time.csv, backends.csv
+#   reorder     the 547k jets (scheme=paper), cupy x pcg-jacobi: particles sorted by cell in
+#               memory or not (reorder_every=0), with stored PPE values or ppe_values=free
+#                                                                  -> OUTDIR/reorder/step_time.csv
 #   backends    the backends x solvers grid (2D/3D dam breaks, jets) -> the same CSVs, backends.png
 #   neighbors   neighbour search against N, cupy                   -> OUTDIR/neighbors.csv
 #   profile     the neighbour stage piece by piece on the 547k jets -> OUTDIR/neighbors_profile.csv
@@ -34,7 +37,7 @@ cd "$(dirname "$0")/.." || exit 2
 ROOT="$PWD"
 PY="${PYTHON:-python}"
 export PYTHONPATH="$ROOT${PYTHONPATH:+:$PYTHONPATH}"
-STAGES="${STAGES:-env tests cuda_source steps backends neighbors profile memory stability}"
+STAGES="${STAGES:-env tests cuda_source steps reorder backends neighbors profile memory stability}"
 : > "$OUT/stages.txt"
 FAILED=0
 HAVE_CUPY=0
@@ -122,6 +125,18 @@ stage_cuda_source() {
 stage_steps() {
     needs_cupy "$PY" benchmarks/bench_backends.py --grid jets --backends cupy --solvers pcg-jacobi,cg \
         --steps 8 --warmup 15 --results "$OUT" --no-plot
+}
+
+stage_reorder() {
+    # one process per variant: each starts from a fresh memory pool and compiles its own kernels
+    local jets="impinging-jets:preset=paper,jet_length=0.045,scheme=paper" rc=0 v
+    mkdir -p "$OUT/reorder"
+    for v in "reorder_every=0" "" "ppe_values=free" "reorder_every=0,ppe_values=free"; do
+        needs_cupy "$PY" benchmarks/bench_backends.py --case "$jets${v:+,$v}" --backends cupy \
+            --solvers pcg-jacobi --steps 8 --warmup 15 --results "$OUT/reorder" --no-plot \
+            --label "${v:-reorder_every=10}" || rc=$?
+    done
+    return "$rc"
 }
 
 stage_backends() {
