@@ -15,7 +15,7 @@ particles share a cell: peak memory is O(N 3^(d-1) + max_candidates + pairs).
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -55,6 +55,22 @@ class Pairs:
     radius: float
     backend: Backend
     near: NearRows | None = None
+    #: host copies of indptr[row] for the rows asked for so far (:meth:`offset`)
+    _offsets: dict[int, int] = field(default_factory=dict, repr=False)
+
+    def offset(self, row: int) -> int:
+        """indptr[row], the index of the row's first pair, on the host (cached: a transfer only
+        for a row not asked for before, or fetched with :meth:`fetch_offsets`)."""
+        if row not in self._offsets:
+            self.fetch_offsets((row,))
+        return self._offsets[row]
+
+    def fetch_offsets(self, rows: tuple[int, ...]) -> None:
+        """Fetch indptr at several rows in one transfer (the block starts the stages slice at)."""
+        rows = tuple(sorted({int(r) for r in rows} - set(self._offsets)))
+        if rows:
+            vals = self.backend.scalars_to_host(*(self.indptr[r] for r in rows))
+            self._offsets.update({r: int(v) for r, v in zip(rows, vals)})
 
     @property
     def indices(self) -> Any:

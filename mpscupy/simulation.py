@@ -25,7 +25,7 @@ from mpscupy.errors import Diverged, InputError, Interrupted, SolverNotConverged
 from mpscupy.params import positive_number
 from mpscupy.progress import DEFAULT_EVERY, Progress
 from mpscupy.resources import check_run
-from mpscupy.scenes import Case, make_case
+from mpscupy.scenes import Case, Scene, make_case
 from mpscupy.state import ParticleState
 from mpscupy.step import MPSMethod, StepReport, _untimed
 
@@ -128,6 +128,7 @@ class Simulation:
         self.time += dt
         self.step_count += 1
         self.last_report = report
+        self._reported_step = self.step_count
         with timed(outside, "scene"):
             self.case.scene.after_step(self)
         if self.method.timing:
@@ -190,9 +191,21 @@ class Simulation:
         return None
 
     def _max_speed(self) -> float:
+        """The largest fluid speed now (for dt): the last step's report has it, unless the
+        scene changes particles between steps (inflow, outflow, held nozzle layers), and then
+        it costs one transfer."""
         st = self.state
         if st.n_fluid == 0:
             return 0.0
+        rep, scene = self.last_report, type(self.case.scene)
+        if (
+            rep is not None
+            and self._reported_step == self.step_count
+            and scene.before_step is Scene.before_step
+            and scene.after_step is Scene.after_step
+        ):
+            # the same reduction of the same velocities, already on the host
+            return rep.max_speed
         u = st.velocity[st.fluid]
         return math.sqrt(float(self.backend.to_host((u * u).sum(axis=1).max())))
 
@@ -366,6 +379,8 @@ class Simulation:
                 pass
 
     _last_snapshot_step = -1
+    #: the step whose end ``last_report`` describes (its max speed is the state's)
+    _reported_step = -1
     _every: float | None = None
 
     def snapshot(self) -> dict[str, np.ndarray]:

@@ -38,6 +38,9 @@ class Backend:
     #: cells of edge radius / cell_split in the cell-list search (neighbors.find_pairs): at 2 a
     #: 3D search reads about half the candidates of 1 (measured: benchmarks/profiling.py neighbors)
     cell_split: int = 2
+    #: calls of :meth:`to_host` so far (:meth:`scalars_to_host` is one), counted alike on every
+    #: backend: on a GPU each is a synchronisation with the host, so tests bound them per step
+    transfers: int = 0
 
     @property
     def ops(self) -> Any:
@@ -53,7 +56,7 @@ class Backend:
         return self.xp.asarray(a, dtype=dtype)
 
     def to_host(self, a: Any) -> Any:
-        """NumPy copy of ``a`` (identity for host arrays)."""
+        """NumPy copy of ``a`` (identity for host arrays); adds one to :attr:`transfers`."""
         raise NotImplementedError
 
     def synchronize(self) -> None:

@@ -60,6 +60,7 @@ class CupyBackend(Backend):
         self.device_name = name.decode() if isinstance(name, bytes) else str(name)
 
     def to_host(self, a: Any) -> Any:
+        self.transfers += 1
         if isinstance(a, cp.ndarray):
             return cp.asnumpy(a)
         return a

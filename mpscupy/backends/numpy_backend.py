@@ -92,6 +92,7 @@ class NumpyBackend(Backend):
         keep_freed_memory()
 
     def to_host(self, a: Any) -> Any:
+        self.transfers += 1  # counted here as on the GPU, where it synchronises
         return np.asarray(a)
 
     def scatter_add(self, out: Any, index: Any, values: Any) -> None:

@@ -40,9 +40,10 @@ class PairView:
         return self.pairs.kernel_rows
 
     def offset(self, row: int) -> int:
-        """Index of the first pair of ``row`` (one host transfer per row asked for)."""
+        """Index of the first pair of ``row`` (the pairs' host cache: the neighbour stage fetches
+        the block starts with the search, in one transfer)."""
         if row not in self._k:
-            self._k[row] = int(self.backend.to_host(self.pairs.indptr[row]))
+            self._k[row] = self.pairs.offset(row)
         return self._k[row]
 
     def i(self, row: int) -> Any:

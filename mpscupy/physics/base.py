@@ -65,7 +65,7 @@ class StageContext:
         """Fluid-local row index of every pair (derived from ``pairs`` once, on first use)."""
         if self._i is None:
             nb = self.fluid.start
-            f0 = int(self.backend.to_host(self.pairs.indptr[nb]))
+            f0 = self.pairs.offset(nb)
             self._i = self.pairs.i[f0:] - nb if nb else self.pairs.i[f0:]
         return self._i
 

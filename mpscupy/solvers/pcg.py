@@ -64,16 +64,23 @@ class JacobiPCG(Solver):
         xp = backend.xp
         every = self.check_every or (16 if backend.is_gpu else 1)
         dtype = xp.result_type(A.dtype, b.dtype, xp.float32)
-        dinv = _inverse_diagonal(backend, A) if self.preconditioner == "jacobi" else None
+        diag = _Diagonal(backend, A) if self.preconditioner == "jacobi" else None
+        dinv = None
         threshold = (rtol * bnorm) ** 2
 
         if x0 is None:
             x = xp.zeros(b.shape[0], dtype=dtype)
             r = b.astype(dtype, copy=True)
+            if diag is not None:
+                dinv = diag.inverse(backend.scalars_to_host(diag.n_bad)[0])
         else:
             x = x0.astype(dtype, copy=True)
             r = b - A @ x
-            if backend.scalars_to_host(xp.dot(r, r))[0] <= threshold:
+            # the diagonal's check rides on the warm start's residual: one transfer for both
+            rr0, n_bad = backend.scalars_to_host(xp.dot(r, r), 0 if diag is None else diag.n_bad)
+            if diag is not None:
+                dinv = diag.inverse(n_bad)
+            if rr0 <= threshold:
                 return Outcome(x, 0, True)
         # Without a preconditioner z aliases r, so the in-place update of r updates z.
         z = r if dinv is None else dinv * r
@@ -168,16 +175,27 @@ def _judge(rr: float, ok: float, threshold: float) -> bool | None:
     return None
 
 
-def _inverse_diagonal(backend: Any, A: Any) -> Any:
-    """1 / diag(A); raises :class:`SolverNotConverged` unless every entry is positive."""
-    xp = backend.xp
-    d = A.diagonal()
-    bad = xp.logical_not(d > 0)  # also catches NaN
-    count, first = (int(v) for v in backend.scalars_to_host(xp.count_nonzero(bad), xp.argmax(bad)))
-    if count:
-        value = backend.scalars_to_host(d[first])[0]
-        raise SolverNotConverged(
-            f"pressure solve (pcg-jacobi): {count} diagonal entr{'y is' if count == 1 else 'ies are'} "
-            f"not positive (row {first}: {value:g}); the pressure matrix must be symmetric positive definite"
-        )
-    return 1.0 / d
+class _Diagonal:
+    """1 / diag(A) for the Jacobi preconditioner, and the count of entries that are not positive
+    (NaN included), left on the device for the caller to fetch with another scalar."""
+
+    def __init__(self, backend: Any, A: Any) -> None:
+        xp = backend.xp
+        self.backend, self.d = backend, A.diagonal()
+        self.bad = xp.logical_not(self.d > 0)  # also catches NaN
+        self.n_bad = xp.count_nonzero(self.bad)
+
+    def inverse(self, n_bad: float) -> Any:
+        """1 / diag(A), once ``n_bad`` (fetched) says every entry is positive; else raise
+        :class:`SolverNotConverged` naming the first bad row."""
+        count = int(n_bad)
+        if count:
+            xp = self.backend.xp
+            first = int(self.backend.scalars_to_host(xp.argmax(self.bad))[0])
+            value = self.backend.scalars_to_host(self.d[first])[0]
+            raise SolverNotConverged(
+                f"pressure solve (pcg-jacobi): {count} diagonal entr{'y is' if count == 1 else 'ies are'} "
+                f"not positive (row {first}: {value:g}); the pressure matrix must be symmetric positive "
+                "definite"
+            )
+        return 1.0 / self.d

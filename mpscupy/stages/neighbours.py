@@ -29,6 +29,8 @@ class Neighbours:
         s.pairs = find_pairs(
             s.x, self.re_max + self.skin, s.backend, near=None if near is None else near + self.skin
         )
+        # the rows where the stages' slices start (walls, fluid), in one transfer for all of them
+        s.pairs.fetch_offsets((s.state.n_dummy, s.state.n_boundary))
         s.at_n = PairView(s.backend, s.pairs, s.x, s.state.n_boundary, measured=True)
 
     def at_moved(self, s: StepData) -> None:
@@ -39,5 +41,6 @@ class Neighbours:
         if 2.0 * moved > self.skin:
             s.pairs = find_pairs(s.x_star, self.re_max, bk, near=self._near(s))
             s.rebuilds = 2
+            s.pairs.fetch_offsets((st.n_dummy, st.n_boundary))
         # the rows of the pressure-carrying particles (fluid and wall) are read from here on
         s.at_star = PairView(bk, s.pairs, s.x_star, st.n_dummy, measured=False)
