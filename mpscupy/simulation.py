@@ -98,9 +98,10 @@ class Simulation:
         with timed(outside, "scene"):
             self.case.scene.before_step(self)
         every = int(self.params.get("reorder_every") or 0)
-        if every and self.step_count % every == 0:
-            # before the guard's copies, so that a retried step restores the sorted state
-            with timed(outside, "reorder"):
+        # timed on every step (zero where it does not sort): one diagnostics column throughout
+        with timed(outside, "reorder"):
+            if every and self.step_count % every == 0:
+                # before the guard's copies, so that a retried step restores the sorted state
                 self.reorder()
         with timed(outside, "guard"):
             vmax = self._max_speed()
