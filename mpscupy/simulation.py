@@ -25,7 +25,7 @@ from mpscupy.errors import Diverged, InputError, Interrupted, SolverNotConverged
 from mpscupy.params import positive_number
 from mpscupy.progress import DEFAULT_EVERY, Progress
 from mpscupy.resources import check_run
-from mpscupy.scenes import Case, make_case
+from mpscupy.scenes import Case, Scene, make_case
 from mpscupy.state import ParticleState
 from mpscupy.step import MPSMethod, StepReport, _untimed
 
@@ -97,6 +97,12 @@ class Simulation:
         outside: dict[str, float] = {}
         with timed(outside, "scene"):
             self.case.scene.before_step(self)
+        every = int(self.params.get("reorder_every") or 0)
+        # timed on every step (zero where it does not sort): one diagnostics column throughout
+        with timed(outside, "reorder"):
+            if every and self.step_count % every == 0:
+                # before the guard's copies, so that a retried step restores the sorted state
+                self.reorder()
         with timed(outside, "guard"):
             vmax = self._max_speed()
             dt, limit = self.method.time_step(vmax)
@@ -123,6 +129,7 @@ class Simulation:
         self.time += dt
         self.step_count += 1
         self.last_report = report
+        self._reported_step = self.step_count
         with timed(outside, "scene"):
             self.case.scene.after_step(self)
         if self.method.timing:
@@ -148,6 +155,12 @@ class Simulation:
         if self.writer is not None:
             self.writer.add_diagnostics(row)
         return report
+
+    def reorder(self) -> None:
+        """Sort the particles in memory by the cell keys of the step's first neighbour search
+        (radius re_max + skin, the backend's cell split): :meth:`ParticleState.sort_by_cell`."""
+        m = self.method
+        self.state.sort_by_cell(m.re_max + m.skin, int(getattr(self.backend, "cell_split", 1)))
 
     def _warn_dt_clamp(self) -> None:
         """A dt_max the user asked for above a stability limit is clamped: say so once."""
@@ -179,9 +192,21 @@ class Simulation:
         return None
 
     def _max_speed(self) -> float:
+        """The largest fluid speed now (for dt): the last step's report has it, unless the
+        scene changes particles between steps (inflow, outflow, held nozzle layers), and then
+        it costs one transfer."""
         st = self.state
         if st.n_fluid == 0:
             return 0.0
+        rep, scene = self.last_report, type(self.case.scene)
+        if (
+            rep is not None
+            and self._reported_step == self.step_count
+            and scene.before_step is Scene.before_step
+            and scene.after_step is Scene.after_step
+        ):
+            # the same reduction of the same velocities, already on the host
+            return rep.max_speed
         u = st.velocity[st.fluid]
         return math.sqrt(float(self.backend.to_host((u * u).sum(axis=1).max())))
 
@@ -355,6 +380,8 @@ class Simulation:
                 pass
 
     _last_snapshot_step = -1
+    #: the step whose end ``last_report`` describes (its max speed is the state's)
+    _reported_step = -1
     _every: float | None = None
 
     def snapshot(self) -> dict[str, np.ndarray]:
