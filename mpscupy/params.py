@@ -99,6 +99,10 @@ def fraction(v: Any) -> str | None:
     return None if 0 < v <= 1 else "must lie in (0, 1]"
 
 
+def open_fraction(v: Any) -> str | None:
+    return None if 0 < v < 1 else "must lie in (0, 1)"
+
+
 # Physical properties (SI). Water at 20 C, as in the paper.
 PHYSICAL = {
     "l0": Param("l0", 0.01, float, "initial particle spacing", "m", check=positive),
@@ -244,6 +248,21 @@ NUMERICS = {
     "rtol": Param("rtol", 1e-8, float, "relative tolerance of the pressure solve", check=positive),
     "maxiter": Param(
         "maxiter", None, int, "iteration limit of the pressure solve", check=positive, optional=True
+    ),
+    "mixed_inner_rtol": Param(
+        "mixed_inner_rtol",
+        1e-4,
+        float,
+        "solver pcg-mixed: relative tolerance of each float32-valued inner solve of the defect "
+        "correction (the outer loop still stops on the float64 residual at rtol)",
+        check=open_fraction,
+    ),
+    "mixed_max_outer": Param(
+        "mixed_max_outer",
+        10,
+        int,
+        "solver pcg-mixed: refinement steps before the solve is reported not converged",
+        check=positive,
     ),
 }
 

@@ -164,6 +164,15 @@ class PPEOperator:
     def diagonal(self) -> Any:
         return self.diag
 
+    def with_float32_values(self) -> PPEOperator:
+        """This matrix with its off-diagonal values rounded to float32 (the diagonal stays float64):
+        the operator of ``ppe_values=float32``, sharing ``offsets``, ``col`` and ``diag`` with this
+        one, so that only the 4-byte values are new (``self`` itself if they already are float32)."""
+        xp = self.backend.xp
+        if self.val.dtype == xp.float32:
+            return self
+        return PPEOperator(self.backend, self.offsets, self.col, self.val.astype(xp.float32), self.diag)
+
     def tocsr(self) -> Any:
         """The same matrix in the backend's CSR format (duplicates summed, columns sorted)."""
         xp, m = self.backend.xp, self.shape[0]
@@ -213,6 +222,12 @@ class PPEFreeOperator(PPEOperator):
             self.x, self.offsets, self.col, self.row0, self.re, self.rmin, self.c
         )
         return val
+
+    def with_float32_values(self) -> PPEOperator:
+        """A stored-value :class:`PPEOperator` with these values rounded to float32 (computed once
+        here by :meth:`values`; the products of ``self`` keep recomputing them in float64)."""
+        xp = self.backend.xp
+        return PPEOperator(self.backend, self.offsets, self.col, self.values().astype(xp.float32), self.diag)
 
     def tocsr(self) -> Any:
         return PPEOperator(self.backend, self.offsets, self.col, self.values(), self.diag).tocsr()

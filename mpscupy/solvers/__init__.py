@@ -5,6 +5,7 @@ name          method
 ============  ==================================================================
 cg            the library's CG (``scipy`` / ``cupyx.scipy.sparse.linalg.cg``)
 pcg-jacobi    our Jacobi-preconditioned CG in ``backend.xp``, few host syncs (GPU)
+pcg-mixed     pcg-jacobi on float32 matrix values inside a float64 defect correction
 amg           pyamg smoothed aggregation as the preconditioner of CG, on the host
 direct        sparse direct ``spsolve`` (the reference)
 ============  ==================================================================
@@ -25,6 +26,7 @@ from mpscupy.solvers.base import (
     default_maxiter,
     get_solver,
     register,
+    solver_class,
 )
 
 __all__ = [
@@ -36,4 +38,5 @@ __all__ = [
     "default_maxiter",
     "get_solver",
     "register",
+    "solver_class",
 ]

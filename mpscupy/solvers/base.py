@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 from mpscupy.errors import InputError, SolverNotConverged
 
 #: Modules that register the built-in solvers, in the order they are listed to users.
-_BUILTIN_MODULES = ("cg", "pcg", "amg", "direct")
+_BUILTIN_MODULES = ("cg", "pcg", "mixed", "amg", "direct")
 
 _REGISTRY: dict[str, type[Solver]] = {}
 
@@ -30,6 +30,8 @@ class SolveResult:
     end with one SpMV (0 when b == 0); ``seconds`` is the wall time of the whole call with
     the device synchronised on both sides; ``transfer_seconds`` is the part of it spent
     copying between host and device (only the amg solver on the GPU copies).
+    ``outer_iterations`` counts the refinement steps of a two-level method (``pcg-mixed``,
+    whose ``iterations`` are then the inner iterations of all steps together); 0 for the others.
     """
 
     x: Any
@@ -39,6 +41,7 @@ class SolveResult:
     converged: bool
     transfer_seconds: float = 0.0
     solver: str = ""
+    outer_iterations: int = 0
 
 
 class Outcome(NamedTuple):
@@ -48,6 +51,10 @@ class Outcome(NamedTuple):
     iterations: int
     ok: bool  # the method's own verdict (library info == 0, recursive residual reached)
     transfer_seconds: float = 0.0
+    #: the true relative residual of ``x``, where the method has just computed it with A itself
+    #: (pcg-mixed's outer loop): :meth:`Solver.solve` then spares its own SpMV
+    residual: float | None = None
+    outer: int = 0
 
 
 def default_maxiter(n: int) -> int:
@@ -107,13 +114,14 @@ class Solver:
             backend.synchronize()
             return SolveResult(x, 0, 0.0, time.perf_counter() - t0, True, 0.0, self.name)
         out = self._solve(backend, A, b, x0, rtol, maxiter, bnorm)
-        residual = relative_residual(backend, A, out.x, b, bnorm)
+        residual = relative_residual(backend, A, out.x, b, bnorm) if out.residual is None else out.residual
         converged = bool(out.ok) and residual <= self.acceptable_residual(rtol)
         backend.synchronize()
         seconds = time.perf_counter() - t0
         return SolveResult(
-            out.x, int(out.iterations), residual, seconds, converged, out.transfer_seconds, self.name
-        )
+            out.x, int(out.iterations), residual, seconds, converged, out.transfer_seconds, self.name,
+            int(out.outer),
+        )  # fmt: skip
 
     def acceptable_residual(self, rtol: float) -> float:
         """Largest true relative residual still called converged.
@@ -161,12 +169,18 @@ def available_solvers() -> list[str]:
     return list(_REGISTRY)
 
 
-def get_solver(name: str, **options: Any) -> Solver:
-    """A solver instance by name (see :func:`available_solvers`), built with ``options``."""
+def solver_class(name: str) -> type[Solver]:
+    """The solver class registered as ``name``; an InputError listing the names if none is."""
     names = available_solvers()
     cls = _REGISTRY.get(str(name).lower())
     if cls is None:
         raise InputError(f"unknown solver {name!r}; choose one of {', '.join(names)}")
+    return cls
+
+
+def get_solver(name: str, **options: Any) -> Solver:
+    """A solver instance by name (see :func:`available_solvers`), built with ``options``."""
+    cls = solver_class(name)
     try:
         return cls(**options)
     except TypeError as exc:
@@ -176,9 +190,10 @@ def get_solver(name: str, **options: Any) -> Solver:
 def check_converged(result: SolveResult, rtol: float) -> SolveResult:
     """Return ``result`` if it converged, else raise :class:`SolverNotConverged` carrying it."""
     if not result.converged:
+        outer = f" in {result.outer_iterations} refinement steps" if result.outer_iterations else ""
         raise SolverNotConverged(
             f"pressure solve ({result.solver}) did not converge: residual {result.residual:.2e} "
-            f"> rtol {rtol:.1e} after {result.iterations} iterations",
+            f"> rtol {rtol:.1e} after {result.iterations} iterations{outer}",
             result,
         )
     return result

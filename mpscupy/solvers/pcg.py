@@ -82,6 +82,15 @@ class JacobiPCG(Solver):
                 dinv = diag.inverse(n_bad)
             if rr0 <= threshold:
                 return Outcome(x, 0, True)
+        return self._iterate(backend, A, x, r, dinv, threshold, maxiter, every)
+
+    def _iterate(
+        self, backend: Any, A: Any, x: Any, r: Any, dinv: Any, threshold: float, maxiter: int, every: int
+    ) -> Outcome:
+        """The CG iterations from iterate ``x`` with residual ``r = b - A x`` (both updated in
+        place) until r . r <= ``threshold`` or ``maxiter``; ``dinv`` the Jacobi preconditioner or
+        None. ``pcg-mixed`` runs its inner solves through this too."""
+        xp = backend.xp
         # Without a preconditioner z aliases r, so the in-place update of r updates z.
         z = r if dinv is None else dinv * r
         p = z.copy()
@@ -179,9 +188,9 @@ class _Diagonal:
     """1 / diag(A) for the Jacobi preconditioner, and the count of entries that are not positive
     (NaN included), left on the device for the caller to fetch with another scalar."""
 
-    def __init__(self, backend: Any, A: Any) -> None:
+    def __init__(self, backend: Any, A: Any, solver: str = "pcg-jacobi") -> None:
         xp = backend.xp
-        self.backend, self.d = backend, A.diagonal()
+        self.backend, self.d, self.solver = backend, A.diagonal(), solver
         self.bad = xp.logical_not(self.d > 0)  # also catches NaN
         self.n_bad = xp.count_nonzero(self.bad)
 
@@ -194,7 +203,7 @@ class _Diagonal:
             first = int(self.backend.scalars_to_host(xp.argmax(self.bad))[0])
             value = self.backend.scalars_to_host(self.d[first])[0]
             raise SolverNotConverged(
-                f"pressure solve (pcg-jacobi): {count} diagonal entr{'y is' if count == 1 else 'ies are'} "
+                f"pressure solve ({self.solver}): {count} diagonal entr{'y is' if count == 1 else 'ies are'} "
                 f"not positive (row {first}: {value:g}); the pressure matrix must be symmetric positive "
                 "definite"
             )

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from mpscupy.errors import SolverNotConverged
-from mpscupy.solvers import check_converged, get_solver
+from mpscupy.solvers import check_converged, get_solver, solver_class
 from mpscupy.stages.step_data import StepData
 
 
@@ -12,7 +12,13 @@ class PressureSolve:
     at 0 unless ``clamp_negative_pressure`` is off; raises SolverNotConverged rather than go on."""
 
     def __init__(self, params: dict, solver: str, solver_options: dict | None) -> None:
-        self.solver = get_solver(solver, **(solver_options or {}))
+        options = dict(solver_options or {})
+        # a solver's options that are run parameters (pcg-mixed's inner tolerance): from params
+        # unless given explicitly, so that --set reaches them
+        for option, key in getattr(solver_class(solver), "param_options", {}).items():
+            if key in params:
+                options.setdefault(option, params[key])
+        self.solver = get_solver(solver, **options)
         self.rtol = float(params["rtol"])
         self.maxiter = params["maxiter"]
         self.clamp = bool(params["clamp_negative_pressure"])
