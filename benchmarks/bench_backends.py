@@ -57,6 +57,7 @@ FIELDS = [
     "solve_s",
     "other_s",
     "solver_iterations",
+    "solver_outer",
     "version",
     "params",
 ]
@@ -115,12 +116,15 @@ def bench(
     for _ in range(warmup):
         sim.step()
     acc: dict[str, float] = {}
-    its = []
+    its, outer = [], []
     bk.synchronize()
     t0 = time.perf_counter()
     for _ in range(steps):
         rep = sim.step()
         its.append(rep.solver_iterations)
+        # the refinement steps of a two-level solver (pcg-mixed; 0 for the others)
+        last = sim.method.solve.last_result
+        outer.append(last.outer_iterations if last is not None else 0)
         for k, v in rep.timings.items():
             acc[k] = acc.get(k, 0.0) + v
     bk.synchronize()
@@ -141,6 +145,7 @@ def bench(
         solve_s=sol,
         other_s=per - nb - asm - sol,
         solver_iterations=float(np.mean(its)),
+        solver_outer=float(np.mean(outer)),
         version=mpscupy.__version__,
         params=";".join(f"{k}={v}" for k, v in params.items()),
         # every timed stage (ms per step) and what no timer covers: where "other" goes
@@ -160,6 +165,11 @@ def host_peak(case: str, backend: str, solver: str) -> float:
         return float(tracemalloc.get_traced_memory()[1])
     finally:
         tracemalloc.stop()
+
+
+def outer_note(row: dict) -> str:
+    """' in K outer steps' for a two-level solver's row, else ''."""
+    return f" in {row['solver_outer']:.1f} outer steps" if row["solver_outer"] else ""
 
 
 def run_one(case: str, backend: str, solver: str, steps: int, warmup: int, sync_stages: bool) -> dict:
@@ -294,7 +304,8 @@ def main() -> None:
                     print(
                         f"{case:45s} {backend:5s} {solver:10s} N={row['n_particles']:>7d} {ms:9.2f} ms "
                         f"({row['particle_steps_per_s']:.3g} particle-steps/s, "
-                        f"{row['peak_memory_bytes'] / 2**20:.0f} MiB, {row['solver_iterations']:.0f} it)\n"
+                        f"{row['peak_memory_bytes'] / 2**20:.0f} MiB, {row['solver_iterations']:.0f} it"
+                        f"{outer_note(row)})\n"
                         f"    stages [ms]: {row['detail']}",
                         flush=True,
                     )

@@ -12,6 +12,9 @@
 #   reorder     the 547k jets (scheme=paper), cupy x pcg-jacobi: particles sorted by cell in
 #               memory or not (reorder_every=0), with stored PPE values or ppe_values=free
 #                                                                  -> OUTDIR/reorder/step_time.csv
+#   solve       the 547k jets (scheme=paper), cupy: pcg-mixed (inner rtol 1e-4, 1e-3, 1e-5; with
+#               ppe_values=free) against pcg-jacobi with float64 and float32 values
+#                                                                  -> OUTDIR/solve/step_time.csv
 #   backends    the backends x solvers grid (2D/3D dam breaks, jets) -> the same CSVs, backends.png
 #   neighbors   neighbour search against N, cupy                   -> OUTDIR/neighbors.csv
 #   profile     the neighbour stage piece by piece on the 547k jets -> OUTDIR/neighbors_profile.csv
@@ -37,7 +40,7 @@ cd "$(dirname "$0")/.." || exit 2
 ROOT="$PWD"
 PY="${PYTHON:-python}"
 export PYTHONPATH="$ROOT${PYTHONPATH:+:$PYTHONPATH}"
-STAGES="${STAGES:-env tests cuda_source steps reorder backends neighbors profile memory stability}"
+STAGES="${STAGES:-env tests cuda_source steps reorder solve backends neighbors profile memory stability}"
 : > "$OUT/stages.txt"
 FAILED=0
 HAVE_CUPY=0
@@ -135,6 +138,21 @@ stage_reorder() {
         needs_cupy "$PY" benchmarks/bench_backends.py --case "$jets${v:+,$v}" --backends cupy \
             --solvers pcg-jacobi --steps 8 --warmup 15 --results "$OUT/reorder" --no-plot \
             --label "${v:-reorder_every=10}" || rc=$?
+    done
+    return "$rc"
+}
+
+stage_solve() {
+    # the mixed-precision solve against the float64 one and float32 values alone, one process each
+    local jets="impinging-jets:preset=paper,jet_length=0.045,scheme=paper" rc=0 run solver v
+    mkdir -p "$OUT/solve"
+    for run in "pcg-jacobi:" "pcg-jacobi:ppe_values=float32" "pcg-mixed:" "pcg-mixed:mixed_inner_rtol=1e-3" \
+        "pcg-mixed:mixed_inner_rtol=1e-5" "pcg-mixed:ppe_values=free"; do
+        solver="${run%%:*}"
+        v="${run#*:}"
+        needs_cupy "$PY" benchmarks/bench_backends.py --case "$jets${v:+,$v}" --backends cupy \
+            --solvers "$solver" --steps 8 --warmup 15 --results "$OUT/solve" --no-plot \
+            --label "$solver${v:+ $v}" || rc=$?
     done
     return "$rc"
 }

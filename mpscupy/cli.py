@@ -326,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="set a parameter (repeatable)")
     r.add_argument("--config", metavar="FILE.toml", help="parameters (top level) and [run] options")
     r.add_argument("--backend", choices=list(BACKENDS), default=None)
-    r.add_argument("--solver", default=None, help="pressure solver: cg, pcg-jacobi, amg, direct")
+    r.add_argument("--solver", default=None, help="pressure solver: cg, pcg-jacobi, pcg-mixed, amg, direct")
     r.add_argument("--t-end", type=_positive, default=None, help="physical end time [s]")
     r.add_argument("--snapshot-every", type=_positive, default=None, help="snapshot interval [s]")
     r.add_argument("--out", default=None, help="output folder (default runs/SCENE)")

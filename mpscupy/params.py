@@ -251,7 +251,7 @@ NUMERICS = {
     ),
     "mixed_inner_rtol": Param(
         "mixed_inner_rtol",
-        1e-4,
+        1e-6,
         float,
         "solver pcg-mixed: relative tolerance of each float32-valued inner solve of the defect "
         "correction (the outer loop still stops on the float64 residual at rtol)",

@@ -22,11 +22,12 @@ CONFIGS = [
     ("pcg-jacobi", {"check_every": 1}),
     ("pcg-jacobi", {"check_every": 7}),
     ("pcg-jacobi", {"preconditioner": None}),
+    ("pcg-mixed", {}),
     ("amg", {}),
     ("direct", {}),
 ]
 CONFIG_IDS = [name + "".join(f"-{k}={v}" for k, v in opts.items()) for name, opts in CONFIGS]
-ITERATIVE = ["cg", "pcg-jacobi", "amg"]
+ITERATIVE = ["cg", "pcg-jacobi", "pcg-mixed", "amg"]
 
 
 def to_np(backend, a) -> np.ndarray:
@@ -267,10 +268,10 @@ def test_bad_shapes_and_arguments(backend):
 
 # -- registry ----------------------------------------------------------------------------
 def test_registry_and_options():
-    assert available_solvers() == ["cg", "pcg-jacobi", "amg", "direct"]
+    assert available_solvers() == ["cg", "pcg-jacobi", "pcg-mixed", "amg", "direct"]
     with pytest.raises(InputError) as err:
         get_solver("gmres")
-    assert str(err.value) == "unknown solver 'gmres'; choose one of cg, pcg-jacobi, amg, direct"
+    assert str(err.value) == "unknown solver 'gmres'; choose one of cg, pcg-jacobi, pcg-mixed, amg, direct"
     assert get_solver("pcg-jacobi", check_every=8).check_every == 8
     assert get_solver("PCG-Jacobi").name == "pcg-jacobi"
     for bad in ({"check_every": 0}, {"check_every": 1.5}, {"preconditioner": "ilu"}):

@@ -13,10 +13,14 @@ The inner solves are :class:`~mpscupy.solvers.pcg.JacobiPCG`'s loop (the fused k
 array expressions), with the preconditioner 1 / diag(A), which A32 shares. Every vector and sum
 stays float64; only the matrix values streamed by the inner SpMVs are float32, 8 bytes an
 off-diagonal entry (4-byte column, 4-byte value) instead of 12. Each step contracts the true
-residual by about max(inner_rtol, eps32 kappa) with eps32 = 6e-8 the rounding of the values and
-kappa the condition of the preconditioned matrix, so the refinement reaches the float64 solution
-(to rtol) for any kappa well below 1e7; the last inner solve goes no further than half the final
-tolerance, which is all the outer test asks.
+residual by about max(inner_rtol, f), where the floor f = ||(A - A32) e|| / ||r|| is of the order
+of the values' rounding (6e-8) times the condition of the preconditioned matrix; measured f = 7e-9
+and 2e-8 on a 2D dam-break and a 3D drop system, so the refinement reaches the float64 solution
+(to rtol) in two steps. Restarting CG loses its Krylov space, so the inner iterations add up to
+more than one float64 CG takes; a tight inner tolerance (default 1e-6, well above f) keeps the
+second step short, and no inner solve goes further than half the final tolerance, which is all
+the outer test asks. Measured on the CPU (docs/results/performance.md, "Mixed-precision pressure
+solve"): 4-7% more iterations than pcg-jacobi on the 3D jets, 16-30% on the dam breaks at rtol 1e-8.
 
 Memory: the solver keeps the operator it is given and makes a float32 copy of its values for
 the solve (4 more bytes an entry while it runs; the copy shares the columns and the diagonal).

@@ -22,6 +22,8 @@ class PressureSolve:
         self.rtol = float(params["rtol"])
         self.maxiter = params["maxiter"]
         self.clamp = bool(params["clamp_negative_pressure"])
+        #: the last solve's :class:`~mpscupy.solvers.SolveResult` (None before the first)
+        self.last_result = None
 
     def run(self, s: StepData, timings: dict) -> None:
         st, bk, xp, system = s.state, s.backend, s.backend.xp, s.system
@@ -36,6 +38,7 @@ class PressureSolve:
         else:
             x0 = xp.where(system.unknown, previous, 0.0) if full else previous[system.unknown]
             res = self.solver.solve(bk, system.A, system.b, x0=x0, rtol=self.rtol, maxiter=self.maxiter)
+            self.last_result = res
             try:
                 check_converged(res, self.rtol)
             except SolverNotConverged as exc:
