@@ -218,7 +218,7 @@ def test_non_positive_diagonal_is_refused(backend):
 @pytest.mark.parametrize("fast", [True, False])
 def test_dam_break_steps_match_the_float64_solver(backend, fast):
     """Five steps of the 2D dam break at rtol 1e-8, pcg-mixed against pcg-jacobi: the same
-    surface, pressures to 1e-6 of the largest (measured 1.4e-9 on numpy) and positions to 1e-9 l0;
+    surface, pressures to 1e-6 of the largest (measured 1.7e-9 on numpy) and positions to 1e-9 l0;
     with float32 values alone (ppe_values=float32) the pressures move by about 1e-7."""
     l0 = 0.146 / 10
     case = make_case("dam-break", dim=2, l0=l0, rtol=1e-8, fast_kernels=fast)
@@ -232,3 +232,22 @@ def test_dam_break_steps_match_the_float64_solver(backend, fast):
     assert scale > 100.0
     assert np.abs(pa - pb).max() < 1e-6 * scale
     assert np.abs(xa - xb).max() < 1e-9 * l0
+
+
+def test_recomputed_values_operator(cuda):
+    """With ppe_values=free the outer residuals use the recomputed float64 values and the inner
+    solves a float32 copy of them: the float64 solution, as with stored values."""
+    from mpscupy.ppe import PPEFreeOperator
+
+    CASES["dam2d-free"] = ("dam-break", {**CASES["dam2d"][1], "ppe_values": "free"}, 4)
+    try:
+        A, b, x0 = captured_system(cuda, "dam2d-free")
+    finally:
+        del CASES["dam2d-free"]
+    assert isinstance(A, PPEFreeOperator)
+    A32 = A.with_float32_values()
+    assert type(A32) is PPEOperator and A32.val.dtype == np.float32
+    ref = get_solver("pcg-jacobi").solve(cuda, A, b, x0=x0, rtol=1e-8)
+    mix = get_solver("pcg-mixed").solve(cuda, A, b, x0=x0, rtol=1e-8)
+    assert mix.converged and mix.residual <= 1e-8 and mix.outer_iterations >= 1
+    assert rel(cuda, mix.x, ref.x) < 1e-7

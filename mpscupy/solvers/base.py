@@ -164,9 +164,12 @@ def _load_builtins() -> None:
 
 
 def available_solvers() -> list[str]:
-    """Names accepted by :func:`get_solver`, built-ins first."""
+    """Names accepted by :func:`get_solver`, built-ins first (in the order of their modules)."""
     _load_builtins()
-    return list(_REGISTRY)
+    # by module, not by registration: importing one solver module first (pcg-mixed imports
+    # pcg) must not reorder the list users see
+    order = {f"mpscupy.solvers.{m}": k for k, m in enumerate(_BUILTIN_MODULES)}
+    return sorted(_REGISTRY, key=lambda n: order.get(_REGISTRY[n].__module__, len(order)))
 
 
 def solver_class(name: str) -> type[Solver]:
