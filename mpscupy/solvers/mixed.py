@@ -13,17 +13,21 @@ The inner solves are :class:`~mpscupy.solvers.pcg.JacobiPCG`'s loop (the fused k
 array expressions), with the preconditioner 1 / diag(A), which A32 shares. Every vector and sum
 stays float64; only the matrix values streamed by the inner SpMVs are float32, 8 bytes an
 off-diagonal entry (4-byte column, 4-byte value) instead of 12. Each step contracts the true
-residual by about max(inner_rtol, f), where the floor f = ||(A - A32) e|| / ||r|| is of the order
-of the values' rounding (6e-8) times the condition of the preconditioned matrix; measured f = 7e-9
+residual by about max(inner_rtol, f), where the floor f = ||(A - A32) e|| / ||r|| is bounded by about
+the values' rounding (6e-8) times the condition of the preconditioned matrix; measured f = 7e-9
 and 2e-8 on a 2D dam-break and a 3D drop system, so the refinement reaches the float64 solution
 (to rtol) in two steps. Restarting CG loses its Krylov space, so the inner iterations add up to
 more than one float64 CG takes; a tight inner tolerance (default 1e-6, well above f) keeps the
 second step short, and no inner solve goes further than half the final tolerance, which is all
 the outer test asks. Measured on the CPU (docs/results/performance.md, "Mixed-precision pressure
-solve"): 4-7% more iterations than pcg-jacobi on the 3D jets, 16-30% on the dam breaks at rtol 1e-8.
+solve"): 7% more iterations than pcg-jacobi on the 3D jets, 16% and 29% on the 2D and 3D dam
+breaks at rtol 1e-8.
 
 Memory: the solver keeps the operator it is given and makes a float32 copy of its values for
 the solve (4 more bytes an entry while it runs; the copy shares the columns and the diagonal).
+That is the default because the outer products are then the stored float64 SpMV, the fastest
+exact product (the recomputing one took twice as long on a GPU), and the copy, one pass over the
+values (about one SpMV's traffic), is freed after the solve.
 With ``ppe_values=free`` the outer residuals use the recomputed float64 values and the copy is the
 only stored set of values, 8 bytes an entry in all against 12 for ``float64``; its values are
 computed by the array expressions of :meth:`~mpscupy.ppe.PPEFreeOperator.values`, which on a GPU
@@ -36,9 +40,11 @@ Options (defaults in :mod:`mpscupy.params`, ``mixed_inner_rtol`` and ``mixed_max
 run sets them with ``--set``): ``inner_rtol`` in (0, 1), ``max_outer`` the refinement steps
 before the solve is reported not converged, ``check_every`` and ``fused`` as for ``pcg-jacobi``.
 ``SolveResult.iterations`` is the sum of the inner iterations (each one SpMV with A32) and
-``SolveResult.outer_iterations`` the refinement steps (each one SpMV with A, the first being
-the warm start's residual that ``pcg-jacobi`` computes too); the residual reported is the last
-outer one, so :meth:`Solver.solve` computes no other. The solve fails (not converged) when a
+``SolveResult.outer_iterations`` the refinement steps (each followed by one SpMV with A; one
+more, the warm start's residual, comes first, as in ``pcg-jacobi``); the residual reported is
+the last outer one, so :meth:`Solver.solve` computes no other. It is a solver of its own, not an
+option of ``pcg-jacobi``, so that ``--solver pcg-mixed`` (and a config's ``[run] solver``, and
+``bench_backends.py --solvers``) select it as they select the others. The solve fails (not converged) when a
 step does not reduce the true residual, on a non-finite residual, after ``max_outer`` steps or
 once the inner iterations reach ``maxiter``.
 """
