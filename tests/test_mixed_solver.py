@@ -251,3 +251,16 @@ def test_recomputed_values_operator(cuda):
     mix = get_solver("pcg-mixed").solve(cuda, A, b, x0=x0, rtol=1e-8)
     assert mix.converged and mix.residual <= 1e-8 and mix.outer_iterations >= 1
     assert rel(cuda, mix.x, ref.x) < 1e-7
+
+
+def test_a_step_that_does_not_reduce_the_residual_stops_the_solve(backend):
+    """Positive diagonal, eigenvalues 3 and -1: the inner CG breaks down in its second iteration
+    at x = (1, 0), whose true residual (0, -2) is larger than b's; the solve stops there, not
+    converged, after one step, rather than refine a matrix that is not SPD."""
+    import scipy.sparse as sp
+
+    A = backend.sparse.csr_matrix(sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]])))
+    res = get_solver("pcg-mixed").solve(backend, A, backend.asarray(np.array([1.0, 0.0])), rtol=1e-8)
+    assert not res.converged and res.outer_iterations == 1 and res.iterations == 2
+    assert res.residual == pytest.approx(2.0)
+    np.testing.assert_allclose(to_np(backend, res.x), [1.0, 0.0])
