@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 
+from mpscupy.scenes import make_case
 from mpscupy.validation import maxima_period
+from mpscupy.validation.droplet import band_radius, equimolar_radius, fit_period
 
 
 @pytest.mark.parametrize("periods", [2.2, 3.0, 4.0])
@@ -25,3 +27,45 @@ def test_maxima_period_of_a_noisy_damped_oscillation(periods):
     inner = [k for k in range(1, int(np.ceil(periods))) if k + 0.1 < periods]
     assert len(peaks) == len(inner)
     np.testing.assert_allclose(peaks, inner, atol=0.1)
+
+
+def test_fit_period_of_a_damped_oscillation_about_a_drifting_mean():
+    """D of a drop: a mean that drifts as the drop settles, a strong decay (to a tenth over three
+    periods), noise. The fit recovers period and damping from the whole record."""
+    T, g = 0.95, 0.8
+    t = np.linspace(0.0, 3.0, 3000)
+    y = 0.3 + 0.05 * t + 0.2 * np.exp(-g * t) * np.cos(2 * np.pi * t / T + 0.1)
+    y = y + np.random.default_rng(1).normal(0.0, 0.005, t.size)
+    fit = fit_period(t, y, 1.0)
+    assert fit["period"] == pytest.approx(T, rel=5e-3)
+    assert fit["damping"] == pytest.approx(g, rel=5e-2)
+    assert fit["residual"] < 0.05
+    # less than a period of record: no period
+    assert np.isnan(fit_period(t[:900], y[:900], 1.0)["period"])
+
+
+def test_equimolar_radius_of_lattice_drops():
+    """The lattice points within R = 10 l0 are 305, not 100 pi: R_e = 0.985 R, so sigma/R_e is
+    1.5% above sigma/R. A ball of n = 4 pi/3 (R/l0)^3 particles has R_e = R."""
+    l0 = 0.1
+    i, j = np.meshgrid(np.arange(-12, 13), np.arange(-12, 13))
+    n = int((np.hypot(i, j) * l0 < 1.0).sum())  # the droplet scene's circle
+    assert n == 305
+    assert equimolar_radius(n, l0, 2) == pytest.approx(np.sqrt(305 / np.pi) * l0, rel=1e-12)
+    assert equimolar_radius(n, l0, 2) == pytest.approx(0.9853, abs=1e-4)
+    assert equimolar_radius(4 * np.pi / 3 * 1000, l0, 3) == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("res, ratio", [(10, 1.0755), (20, 1.0355)])
+def test_band_radius_of_the_lattice_disk(res, ratio):
+    """The stress CSF's band on the droplet scene's disk acts 0.68-0.69 l0 inside the equimolar surface
+    at every R/l0, so Laplace at the band, sigma/R_b, is 7.5% above sigma/R_e at R/l0 = 10 and
+    3.6% at 20: the resting drop's pressure excess at R/l0 = 10 (docs/results/validation_schemes.md)."""
+    R = 1e-3
+    case = make_case("droplet", dim=2, R=R, l0=R / res)
+    init = case.scene.build(case.params)
+    x = init.position[init.kind == 0]
+    r_e = equimolar_radius(len(x), R / res, 2)
+    r_b = band_radius(x, case.params)
+    assert r_e / r_b == pytest.approx(ratio, abs=2e-4)
+    assert (r_e - r_b) / (R / res) == pytest.approx(0.685, abs=0.01)

@@ -7,12 +7,15 @@ omega^2 = 6 sigma/(rho R^3); Lamb in 3D, 8 sigma/(rho R^3)):
             transient, and of the free-surface particles (n < beta n0); ejected particles
             (farther than 2 l0 from every other), centre-of-mass drift;
   circle  : mean pressure of particles more than 3 l0 inside the surface over the second half,
-            against sigma/R (2D) or 2 sigma/R (3D): the PPE pressure itself, the cohesive pressure
+            against sigma/R_e (2D) or 2 sigma/R_e (3D), R_e the drop's equimolar radius
+            (``equimolar_radius``; also against the nominal R and the CSF band's radius,
+            ``band_radius``): the PPE pressure itself, the cohesive pressure
             of the potential (minus its pair virial, of order sigma/l0), and the mechanical pressure
             (virial of the pressure and potential pair forces, the pressure of a pair-force fluid);
             and the kinetic energy of the drop at rest (noise) per surface energy;
-  ellipse : period of the extent along x (aspect 1.2) from its successive maxima, and of the
-            second moment D = <x^2> - <y^2>.
+  ellipse : period of the extent along x (aspect 1.2) and of the second moment D = <x^2> - <y^2>,
+            each from its successive maxima and from a fit of a damped oscillation to the whole
+            record (``fit_period``; the criterion's is D's fit), against the theory at R_e.
 
 :func:`measure` runs them and returns the summary; ``scripts/validation/droplet.py`` is its
 command line.
@@ -188,6 +191,81 @@ def maxima_period(t: np.ndarray, y: np.ndarray) -> tuple[float, list[float]]:
     return per, t[peaks].tolist()
 
 
+def equimolar_radius(n: int, l0: float, dim: int) -> float:
+    """Radius of the disk (2D) or sphere (3D) that holds ``n`` particles at the bulk density, one
+    l0^d of liquid each: Gibbs' equimolar dividing surface of the drop. Laplace's pressure and
+    Rayleigh's and Lamb's periods are laws of the drop's radius, and the lattice points within a
+    nominal R are not pi R^2 / l0^2 of them (305 instead of 314 at R/l0 = 10 in 2D: R_e = 0.985 R)."""
+    v = n * l0**dim
+    return float(np.sqrt(v / np.pi) if dim == 2 else (3.0 * v / (4.0 * np.pi)) ** (1.0 / 3.0))
+
+
+def band_radius(x: np.ndarray, p: dict) -> float:
+    """Radius of the CSF's surface band about the drop's centre, the harmonic mean of the radii
+    weighted by |grad c| where the stage takes the normal as valid: where the band's tension acts.
+    A tension gamma at r pushes the inside by (d - 1) gamma/r, so a drop held by a band at R_b has
+    (d - 1) sigma/R_b inside (Laplace at the surface of tension). On a lattice disk or ball the
+    band lies 0.67-0.69 l0 inside the equimolar surface at every R/l0 (the outer layer,
+    0.8 of |grad c|, has its centres half a spacing inside the liquid's edge), so the pressure
+    exceeds (d - 1) sigma/R_e by about 0.68 l0/R: a Tolman length of the discretisation."""
+    from mpscupy.backends import get_backend
+    from mpscupy.physics.base import StageContext
+    from mpscupy.physics.csf import ContinuumSurfaceForce
+
+    st = ContinuumSurfaceForce(p)
+    ctx = StageContext.at_rest(get_backend("numpy"), x, st.re, p["l0"])
+    g, ok, s = st.colour_gradient(ctx)
+    _, _, valid, _ = st.averaged_normal(ctx, g, ok, s)
+    gm = np.where(valid, np.sqrt((g * g).sum(axis=1)), 0.0)
+    r = np.linalg.norm(x - x.mean(axis=0), axis=1)
+    return float(gm.sum() / (gm / np.maximum(r, 1e-300)).sum())
+
+
+def fit_period(t: np.ndarray, y: np.ndarray, guess: float) -> dict:
+    """Least-squares fit of a damped oscillation about a drifting mean,
+
+        y = c0 + c1 t + exp(-g t) (a cos(w t) + b sin(w t)),
+
+    to the whole record: period 2 pi/w, damping rate g (1/s), and the rms residual over the
+    amplitude. The maxima of ``maxima_period`` time the crests that fall inside the record, two or
+    three over three periods, each to the jitter of the signal (+-0.05 T for the x-extent of a 3D
+    drop at R/l0 = 10); the fit takes every sample. For fixed (w, g) the model is linear in
+    (c0, c1, a, b): those are solved exactly, (w, g) by a grid about ``guess`` (the theory's
+    period) refined by Nelder-Mead. NaN where the record holds less than one period."""
+    from scipy.optimize import minimize
+
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    nan = dict(period=float("nan"), damping=float("nan"), residual=float("nan"))
+    if len(t) < 20 or t[-1] - t[0] < guess:
+        return nan
+    t0, ts = t[0], t[-1] - t[0]
+    u = (t - t0) / ts  # the fit in the record's own time, so (w, g) are of order 1-100
+
+    def solve(q: np.ndarray) -> tuple[float, np.ndarray]:
+        w, g = q
+        e = np.exp(-g * u)
+        M = np.stack([np.ones_like(u), u, e * np.cos(w * u), e * np.sin(w * u)], axis=1)
+        coef, *_ = np.linalg.lstsq(M, y, rcond=None)
+        r = y - M @ coef
+        return float(r @ r), coef
+
+    w0 = 2 * np.pi * ts / guess
+    grid = [(w, g) for w in w0 * np.linspace(0.7, 1.4, 71) for g in np.linspace(0.0, 3.0, 16)]
+    best = min(grid, key=lambda q: solve(np.array(q))[0])
+    opt = minimize(
+        lambda q: solve(q)[0], np.array(best), method="Nelder-Mead", options=dict(xatol=1e-6, fatol=1e-14)
+    )
+    w, g = opt.x
+    sse, coef = solve(opt.x)
+    amp = float(np.hypot(coef[2], coef[3]))
+    return dict(
+        period=float(2 * np.pi * ts / w),
+        damping=float(g / ts),
+        residual=float(np.sqrt(sse / len(y)) / amp) if amp > 0 else float("nan"),
+    )
+
+
 def square(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
     """Square start: outline and free-surface radius ratios, ejected particles, drift."""
     l0, R = p["l0"], p["R"]
@@ -302,13 +380,24 @@ def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
             p_vir = pp  # not a pair force: take the PPE pressure itself
         cohesive.append(-vir[inner].mean())
         mech.append((p_vir + vir)[inner].mean())
-    laplace = p["sigma"] / R * (1 if d == 2 else 2)
+    # Laplace's jump at the drop's equimolar radius (``equimolar_radius``), and at the nominal R
+    r_e = equimolar_radius(int(sim.state.n_fluid), l0, d)
+    laplace = p["sigma"] / r_e * (1 if d == 2 else 2)
+    nominal = p["sigma"] / R * (1 if d == 2 else 2)
+    csf = p.get("surface_tension_model") == "csf"
+    r_b = band_radius(samples[-1]["position"], p) if csf and samples else float("nan")
     profile = shell_sum / np.maximum(shell_n, 1) / laplace
     core = np.flatnonzero(edges[1:] <= 0.5 * R)  # shells inside R/2
     res["laplace"] = dict(
         theory=laplace,
+        equimolar_radius_over_R=r_e / R,
         ppe_pressure=float(np.mean(ppe)),
         ppe_ratio=float(np.mean(ppe) / laplace),
+        ppe_ratio_nominal_R=float(np.mean(ppe) / nominal),
+        # the CSF band's radius (``band_radius``) at the end, and the PPE pressure against
+        # (d - 1) sigma/R_b, Laplace at that surface of tension
+        band_radius_over_R=r_b / R,
+        ppe_ratio_band=float(np.mean(ppe) / (laplace * r_e / r_b)),
         # the same over the shells inside R/2 (particle-weighted), and shell by shell from the centre
         ppe_ratio_core=float(shell_sum[core].sum() / max(shell_n[core].sum(), 1) / laplace),
         ppe_profile_per_l0=[round(float(v), 4) for v in profile],
@@ -331,16 +420,33 @@ def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
 
 
 def ellipse(cfg: DropConfig, extra: dict, res: dict, p: dict) -> None:
-    """Elliptic start: the n = 2 period from the maxima of the x-extent and of D."""
+    """Elliptic start: the n = 2 period from the maxima of the x-extent and of D, and from a fit
+    of a damped oscillation to the whole record of each (``fit_period``); the theory's period at
+    the drop's equimolar radius (``equimolar_radius``)."""
     d, R = p["dim"], p["R"]
     sim, _, wall, mom = run("ellipse", cfg, extra)
-    T = n2_period(d, p["sigma"], p["rho"], R)
+    r_e = equimolar_radius(int(sim.state.n_fluid), p["l0"], d)
+    T = n2_period(d, p["sigma"], p["rho"], r_e)
     t = np.array([r["time"] for r in sim.history])
     ex = np.array([r["extent_x"] for r in sim.history])
     per, peaks = maxima_period(t, ex)
     per_m, peaks_m = maxima_period(mom[:, 0], mom[:, 1])
+    fit_x = fit_period(t, ex, T)
+    fit_m = fit_period(mom[:, 0], mom[:, 1], T)
+    every = max(1, len(mom) // 400)
     res["oscillation"] = dict(
         theory_period=T,
+        theory_period_nominal_R=n2_period(d, p["sigma"], p["rho"], R),
+        equimolar_radius_over_R=r_e / R,
+        # D = <x^2> - <y^2>: the mode's own second moment, every particle in it; the x-extent is
+        # the outermost particle's, which carries its jitter
+        fit_period=fit_m["period"],
+        fit_ratio=fit_m["period"] / T,
+        fit_damping=fit_m["damping"],
+        fit_residual=fit_m["residual"],
+        extent_fit_ratio=fit_x["period"] / T,
+        extent_fit_residual=fit_x["residual"],
+        moment_record=mom[::every].tolist(),
         measured_period=per,
         ratio=per / T,
         peaks_at_T=(np.array(peaks) / T).tolist(),

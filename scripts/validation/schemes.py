@@ -15,6 +15,8 @@ import json
 import math
 from pathlib import Path
 
+from mpscupy.validation.droplet import equimolar_radius
+
 TOL = 0.05  # every criterion: within 5% of the reference
 
 #: earlier runs, from before the named schemes, of exactly the ``capillary`` scheme's options (the
@@ -128,6 +130,14 @@ def hydrostatic_rows(d: dict) -> list[dict]:
     ]
 
 
+def equimolar_over_r(summary: dict, dim: int, res: float) -> float:
+    """R_e/R of a run (``equimolar_radius``): recorded by runs since the theory took R_e, else
+    from the run's particle count, which every summary holds."""
+    if "equimolar_radius_over_R" in summary:
+        return summary["equimolar_radius_over_R"]
+    return equimolar_radius(summary["n"], 1.0 / res, dim)
+
+
 def droplet_rows(d: dict) -> list[dict]:
     dim, res, s = d["dim"], d["resolution"], d["scheme"]
     case = f"drop {dim}D, R/l0 = {res:g}"
@@ -136,12 +146,17 @@ def droplet_rows(d: dict) -> list[dict]:
     if "laplace" in d:
         lap = d["laplace"]
         cmd = _cmd("droplet.py", args + " --only circle", d["params"])
-        v = lap["ppe_ratio"]
+        # against sigma/R_e (2 sigma/R_e in 3D): runs before R_e recorded the ratio to the nominal R
+        v = (
+            lap["ppe_ratio"]
+            if "equimolar_radius_over_R" in lap
+            else lap["ppe_ratio"] * equimolar_over_r(lap, dim, res)
+        )
         out.append(
             _row(
                 case,
                 s,
-                "resting PPE pressure / Laplace",
+                "resting PPE pressure / Laplace at R_e",
                 v,
                 "1 +- 5%",
                 abs(v - 1) < TOL,
@@ -152,13 +167,38 @@ def droplet_rows(d: dict) -> list[dict]:
     if "oscillation" in d:
         o = d["oscillation"]
         cmd = _cmd("droplet.py", args + " --only ellipse", d["params"])
-        for key, label in (
-            ("peaks_at_T", "n = 2 period / theory (x-extent)"),
-            ("moment_peaks_at_T", "n = 2 period / theory (D)"),
-        ):
-            v = interior_period(o[key])
+        fitted = "fit_ratio" in o
+        # the theory's period at R_e: T scales as R^(3/2)
+        scale = 1.0 if fitted else equimolar_over_r(o, dim, res) ** -1.5
+        if fitted:
+            v = o["fit_ratio"]
             ok = v == v and abs(v - 1) < TOL
-            out.append(_row(case, s, label, v, "1 +- 5%", ok, o["wall_seconds"], cmd))
+            out.append(
+                _row(
+                    case, s, "n = 2 period / theory at R_e (D, fit)", v, "1 +- 5%", ok, o["wall_seconds"], cmd
+                )
+            )
+            v = o["extent_fit_ratio"]
+            out.append(
+                _row(
+                    case,
+                    s,
+                    "n = 2 period / theory at R_e (x-extent, fit)",
+                    v,
+                    "reported",
+                    None,
+                    o["wall_seconds"],
+                    cmd,
+                )
+            )
+        for key, label in (
+            ("peaks_at_T", "n = 2 period / theory at R_e (x-extent, maxima)"),
+            ("moment_peaks_at_T", "n = 2 period / theory at R_e (D, maxima)"),
+        ):
+            v = interior_period(o[key]) * scale
+            ok = v == v and abs(v - 1) < TOL
+            crit, ok = ("reported", None) if fitted else ("1 +- 5%", ok)
+            out.append(_row(case, s, label, v, crit, ok, o["wall_seconds"], cmd))
     if "square" in d:
         q = d["square"]
         cmd = _cmd("droplet.py", args + " --only square", d["params"])
