@@ -114,10 +114,10 @@ def test_still_water_holds_rho_g_depth_with_the_default_scheme_and_heats_with_th
 @pytest.mark.slow
 def test_drop_default_scheme_holds_laplace_and_rayleigh_the_papers_does_not():
     """2D drop, R/l0 = 10: with the drops' default scheme (capillary stress, sym gradient, ghost
-    surface) the resting drop holds sigma/R (measured 1.069 over three periods: the surface band
-    is 3 of the 10 spacings) and the n = 2 period is Rayleigh's within 5% (1.003 from the x-extent,
-    0.965 from the second moment); the paper's Kondo potential holds the surface with a cohesive
-    pressure of order sigma/l0, many times sigma/R."""
+    surface) the resting drop holds sigma/R_e (measured 1.054 over three periods: the surface band
+    is 3 of the 10 spacings) and the n = 2 period is Rayleigh's within 5% (1.001 from the maxima of
+    the x-extent, 0.963 from those of the second moment); the paper's Kondo potential holds the
+    surface with a cohesive pressure of order sigma/l0, many times sigma/R."""
     from mpscupy.validation.droplet import DropConfig, measure
 
     res = measure(DropConfig(dim=2, resolution=10, periods=2.5), runs=("circle", "ellipse"))

@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
-from mpscupy.scenes import make_case
 from mpscupy.validation import maxima_period
-from mpscupy.validation.droplet import band_radius, equimolar_radius, fit_period
+from mpscupy.validation.droplet import equimolar_radius, fit_period
 
 
 @pytest.mark.parametrize("periods", [2.2, 3.0, 4.0])
@@ -54,18 +53,3 @@ def test_equimolar_radius_of_lattice_drops():
     assert equimolar_radius(n, l0, 2) == pytest.approx(np.sqrt(305 / np.pi) * l0, rel=1e-12)
     assert equimolar_radius(n, l0, 2) == pytest.approx(0.9853, abs=1e-4)
     assert equimolar_radius(4 * np.pi / 3 * 1000, l0, 3) == pytest.approx(1.0, rel=1e-12)
-
-
-@pytest.mark.parametrize("res, ratio", [(10, 1.0755), (20, 1.0355)])
-def test_band_radius_of_the_lattice_disk(res, ratio):
-    """The stress CSF's band on the droplet scene's disk acts 0.68-0.69 l0 inside the equimolar surface
-    at every R/l0, so Laplace at the band, sigma/R_b, is 7.5% above sigma/R_e at R/l0 = 10 and
-    3.6% at 20: the resting drop's pressure excess at R/l0 = 10 (docs/results/validation_schemes.md)."""
-    R = 1e-3
-    case = make_case("droplet", dim=2, R=R, l0=R / res)
-    init = case.scene.build(case.params)
-    x = init.position[init.kind == 0]
-    r_e = equimolar_radius(len(x), R / res, 2)
-    r_b = band_radius(x, case.params)
-    assert r_e / r_b == pytest.approx(ratio, abs=2e-4)
-    assert (r_e - r_b) / (R / res) == pytest.approx(0.685, abs=0.01)

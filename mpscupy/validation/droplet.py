@@ -8,8 +8,7 @@ omega^2 = 6 sigma/(rho R^3); Lamb in 3D, 8 sigma/(rho R^3)):
             (farther than 2 l0 from every other), centre-of-mass drift;
   circle  : mean pressure of particles more than 3 l0 inside the surface over the second half,
             against sigma/R_e (2D) or 2 sigma/R_e (3D), R_e the drop's equimolar radius
-            (``equimolar_radius``; also against the nominal R and the CSF band's radius,
-            ``band_radius``): the PPE pressure itself, the cohesive pressure
+            (``equimolar_radius``; also against the nominal R): the PPE pressure itself, the cohesive pressure
             of the potential (minus its pair virial, of order sigma/l0), and the mechanical pressure
             (virial of the pressure and potential pair forces, the pressure of a pair-force fluid);
             and the kinetic energy of the drop at rest (noise) per surface energy;
@@ -200,27 +199,6 @@ def equimolar_radius(n: int, l0: float, dim: int) -> float:
     return float(np.sqrt(v / np.pi) if dim == 2 else (3.0 * v / (4.0 * np.pi)) ** (1.0 / 3.0))
 
 
-def band_radius(x: np.ndarray, p: dict) -> float:
-    """Radius of the CSF's surface band about the drop's centre, the harmonic mean of the radii
-    weighted by |grad c| where the stage takes the normal as valid: where the band's tension acts.
-    A tension gamma at r pushes the inside by (d - 1) gamma/r, so a drop held by a band at R_b has
-    (d - 1) sigma/R_b inside (Laplace at the surface of tension). On a lattice disk or ball the
-    band lies 0.67-0.69 l0 inside the equimolar surface at every R/l0 (the outer layer,
-    0.8 of |grad c|, has its centres half a spacing inside the liquid's edge), so the pressure
-    exceeds (d - 1) sigma/R_e by about 0.68 l0/R: a Tolman length of the discretisation."""
-    from mpscupy.backends import get_backend
-    from mpscupy.physics.base import StageContext
-    from mpscupy.physics.csf import ContinuumSurfaceForce
-
-    st = ContinuumSurfaceForce(p)
-    ctx = StageContext.at_rest(get_backend("numpy"), x, st.re, p["l0"])
-    g, ok, s = st.colour_gradient(ctx)
-    _, _, valid, _ = st.averaged_normal(ctx, g, ok, s)
-    gm = np.where(valid, np.sqrt((g * g).sum(axis=1)), 0.0)
-    r = np.linalg.norm(x - x.mean(axis=0), axis=1)
-    return float(gm.sum() / (gm / np.maximum(r, 1e-300)).sum())
-
-
 def fit_period(t: np.ndarray, y: np.ndarray, guess: float) -> dict:
     """Least-squares fit of a damped oscillation about a drifting mean,
 
@@ -384,8 +362,6 @@ def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
     r_e = equimolar_radius(int(sim.state.n_fluid), l0, d)
     laplace = p["sigma"] / r_e * (1 if d == 2 else 2)
     nominal = p["sigma"] / R * (1 if d == 2 else 2)
-    csf = p.get("surface_tension_model") == "csf"
-    r_b = band_radius(samples[-1]["position"], p) if csf and samples else float("nan")
     profile = shell_sum / np.maximum(shell_n, 1) / laplace
     core = np.flatnonzero(edges[1:] <= 0.5 * R)  # shells inside R/2
     res["laplace"] = dict(
@@ -394,10 +370,6 @@ def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
         ppe_pressure=float(np.mean(ppe)),
         ppe_ratio=float(np.mean(ppe) / laplace),
         ppe_ratio_nominal_R=float(np.mean(ppe) / nominal),
-        # the CSF band's radius (``band_radius``) at the end, and the PPE pressure against
-        # (d - 1) sigma/R_b, Laplace at that surface of tension
-        band_radius_over_R=r_b / R,
-        ppe_ratio_band=float(np.mean(ppe) / (laplace * r_e / r_b)),
         # the same over the shells inside R/2 (particle-weighted), and shell by shell from the centre
         ppe_ratio_core=float(shell_sum[core].sum() / max(shell_n[core].sum(), 1) / laplace),
         ppe_profile_per_l0=[round(float(v), 4) for v in profile],
@@ -473,7 +445,7 @@ def measure(
     and, in 2D, ``lattice`` (:func:`lattice_shear_modulus`)."""
     cfg = cfg or DropConfig()
     extra = dict(extra or {})
-    res: dict = dict(dim=cfg.dim, resolution=cfg.resolution, params=extra)
+    res: dict = dict(dim=cfg.dim, resolution=cfg.resolution, periods=cfg.periods, params=extra)
     p = make_case("droplet", dim=cfg.dim, R=RADIUS, l0=RADIUS / cfg.resolution, **extra).params
     res["scheme"] = p["scheme"]
     l0, d = p["l0"], p["dim"]

@@ -41,10 +41,6 @@ EARLIER_CAPILLARY = {
         "2026-12-14",
         "Intel Xeon @ 2.60GHz",
     ),
-    "droplet_3d_R10_numpy_ellipse_surface_tension_model-csf_csf_form-stress_capillary_safety-0.25.json": (
-        "2026-12-14",
-        "Intel Xeon @ 2.60GHz",
-    ),
     "droplet_3d_R13_numpy_circle_surface_tension_model-csf_csf_form-stress.json": ("2026-12-17", "CPU"),
     "droplet_3d_R13_numpy_ellipse_surface_tension_model-csf_csf_form-stress_capillary_safety-0.25.json": (
         "2026-12-17",
@@ -142,6 +138,8 @@ def droplet_rows(d: dict) -> list[dict]:
     dim, res, s = d["dim"], d["resolution"], d["scheme"]
     case = f"drop {dim}D, R/l0 = {res:g}"
     args = f"--dim {dim} --resolution {res:g}"
+    if d.get("periods", 3.0) != 3.0:
+        args += f" --periods {d['periods']:g}"
     out = []
     if "laplace" in d:
         lap = d["laplace"]
