@@ -1,0 +1,100 @@
+"""Probe of the 2D square drop's early run: every ``--every`` steps, the speeds (in
+u_c = sqrt(sigma/(rho R))), the largest acceleration of each explicit stage and of the pressure
+gradient (in sigma/(rho R l0)), the pressure (in sigma/R: range, interior and surface means, how
+many interior particles sit at p = 0), the closest pair, the departure from the square's
+four-fold symmetry (mean distance of a particle's rotated and mirrored image to the nearest
+particle, in l0) and the three fastest particles (r/R, degrees from the nearest diagonal,
+surface flag, p).
+
+    python scripts/validation/square_probe.py --resolution 40 --until 0.34 --set nu=1e-5
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from mpscupy.scenes import make_case
+from mpscupy.scenes.droplet import n2_period
+from mpscupy.simulation import Simulation
+from mpscupy.stages import explicit
+
+RADIUS = 1e-3
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--resolution", type=float, default=40, help="R / l0")
+    ap.add_argument("--until", type=float, default=0.34, help="run length in n = 2 periods")
+    ap.add_argument("--every", type=int, default=100)
+    ap.add_argument("--set", action="append", default=[])
+    a = ap.parse_args()
+    R, l0 = RADIUS, RADIUS / a.resolution
+    case = make_case("droplet", dim=2, R=R, l0=l0, shape="square", **dict(kv.split("=", 1) for kv in a.set))
+    p = case.params
+    T = n2_period(2, p["sigma"], p["rho"], R)
+    uc = (p["sigma"] / (p["rho"] * R)) ** 0.5
+    ac, pc = uc * uc / l0, p["sigma"] / R
+    seen: dict = {}
+    run_explicit = explicit.ExplicitForces.run
+
+    def recording_run(self, s):
+        accs = []
+        for stage in self.stages:
+
+            def rec(ctx, f=stage.acceleration, name=stage.name):
+                out = f(ctx)
+                accs.append((name, np.asarray(out).copy()))
+                return out
+
+            stage.acceleration = rec
+        run_explicit(self, s)
+        for stage in self.stages:
+            del stage.acceleration
+        seen["acc"], seen["s"] = accs, s
+
+    explicit.ExplicitForces.run = recording_run
+    sim = Simulation(case, backend="numpy", solver="pcg-jacobi", timing=False)
+
+    def cb(sim):
+        d = seen.get("s")
+        if sim.step_count % a.every or d is None:
+            return
+        st = sim.state
+        x, v = np.asarray(st.position[st.fluid]), np.asarray(st.velocity[st.fluid])
+        sp = np.linalg.norm(v, axis=1)
+        y = x - x.mean(axis=0)
+        r = np.linalg.norm(y, axis=1)
+        diag = np.abs(np.degrees(np.arctan2(y[:, 1], y[:, 0])) % 90.0 - 45.0)
+        pr = np.asarray(d.pressure)[st.n_boundary - st.n_dummy :]
+        surf = np.asarray(d.surface)[st.n_boundary - st.n_dummy :].astype(bool)
+        gp = np.linalg.norm(np.asarray(d.grad), axis=1) / p["rho"]
+        dist = np.asarray(d.closest[0])
+        tree = cKDTree(y)
+        rot = tree.query(np.stack([-y[:, 1], y[:, 0]], axis=1))[0]
+        mirror = tree.query(np.stack([-y[:, 0], y[:, 1]], axis=1))[0]
+        asym = np.maximum(rot, mirror).mean() / l0
+        forces = " ".join(f"{n} {np.linalg.norm(q, axis=1).max() / ac:.3g}" for n, q in seen["acc"])
+        fast = "; ".join(
+            f"{r[i] / R:.3f} {diag[i]:.0f} {int(surf[i])} {pr[i] / pc:.2f}" for i in np.argsort(sp)[-3:][::-1]
+        )
+        print(
+            f"{sim.step_count} t/T {sim.time / T:.4f} vmax {sp.max() / uc:.3f} "
+            f"vrms {np.sqrt((sp**2).mean()) / uc:.3f} asym {asym:.2e} | {forces} gradp {gp.max() / ac:.3g}"
+            f" | p {pr.min() / pc:.2f}..{pr.max() / pc:.2f} interior {pr[~surf].mean() / pc:.2f}"
+            f" surface {pr[surf].mean() / pc:.2f} zero {int(((pr <= 0) & ~surf).sum())}/{int((~surf).sum())}"
+            f" surface-inside-0.85R {int((surf & (r < 0.85 * R)).sum())}"
+            f" | closest {dist.min() / l0 if len(dist) else np.inf:.3f} | fastest {fast}",
+            flush=True,
+        )
+
+    t0 = time.perf_counter()
+    sim.run(t_end=a.until * T, progress=False, callback=cb)
+    print(f"wall {time.perf_counter() - t0:.0f} s, {sim.step_count} steps")
+
+
+if __name__ == "__main__":
+    main()
