@@ -12,7 +12,7 @@
 #   reorder     the 547k jets (scheme=paper), cupy x pcg-jacobi: particles sorted by cell in
 #               memory or not (reorder_every=0), with stored PPE values or ppe_values=free
 #                                                                  -> OUTDIR/reorder/step_time.csv
-#   solve       the 547k jets (scheme=paper), cupy: pcg-mixed (inner rtol 1e-4, 1e-3, 1e-5; with
+#   solve       the 547k jets (scheme=paper), cupy: pcg-mixed (inner rtol 1e-6, the default, 1e-3, 1e-5; with
 #               ppe_values=free) against pcg-jacobi with float64 and float32 values
 #                                                                  -> OUTDIR/solve/step_time.csv
 #   backends    the backends x solvers grid (2D/3D dam breaks, jets) -> the same CSVs, backends.png

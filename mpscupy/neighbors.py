@@ -199,6 +199,13 @@ def cell_keys(backend: Backend, x: Any, radius: float, split: int = 1) -> CellGr
     return CellGrid(key, cell, lo, lo_h, dims, strides)
 
 
+def key_order(backend: Backend, key: Any) -> Any:
+    """The permutation that sorts ``key`` (cell keys): stable on numpy, so that ties keep their
+    order; cupy's sort of integer keys is its radix sort."""
+    xp = backend.xp
+    return xp.argsort(key, kind="stable") if backend.name == "numpy" else xp.argsort(key)
+
+
 def _empty(backend: Backend, n: int, radius: float, dtype: Any) -> Pairs:
     xp = backend.xp
     e = xp.zeros(0, dtype=xp.int32)
@@ -259,7 +266,7 @@ def find_pairs(
 
     grid = cell_keys(bk, x, radius, split)
     key, cell, lo, lo_h, dims, strides = grid.key, grid.cell, grid.lo, grid.lo_h, grid.dims, grid.strides
-    order = xp.argsort(key, kind="stable") if bk.name == "numpy" else xp.argsort(key)
+    order = key_order(bk, key)
     sorted_keys = key[order]
     table = _cell_table(bk, sorted_keys, dims, n)
     cell_pairs = getattr(bk, "cell_pairs", None) if method == "auto" else None

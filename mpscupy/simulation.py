@@ -97,7 +97,7 @@ class Simulation:
         outside: dict[str, float] = {}
         with timed(outside, "scene"):
             self.case.scene.before_step(self)
-        every = int(self.params.get("reorder_every") or 0)
+        every = int(self.params["reorder_every"])
         # timed on every step (zero where it does not sort): one diagnostics column throughout
         with timed(outside, "reorder"):
             if every and self.step_count % every == 0:

@@ -169,23 +169,19 @@ class ParticleState:
         wall | fluid holds): pair walks then gather x[j], u[j] and p[j] from nearly contiguous
         addresses. Ties keep their previous order on numpy (a stable sort).
         """
-        from mpscupy.neighbors import cell_keys
+        from mpscupy.neighbors import cell_keys, key_order
 
         if self.n < 2:
             return
-        bk, xp = self.backend, self.backend.xp
+        bk = self.backend
         key = cell_keys(bk, self.position[: self.n], radius, split).key
-
-        def argsort(k: Any) -> Any:
-            return xp.argsort(k, kind="stable") if bk.name == "numpy" else xp.argsort(k)
-
         blocks = [(self.n_boundary, self.n)]
         if not self.boundary_sorted:
             blocks += [(0, self.n_dummy), (self.n_dummy, self.n_boundary)]
             self.boundary_sorted = True
         for a, b in blocks:
             if b - a > 1:
-                self.permute(a, argsort(key[a:b]))
+                self.permute(a, key_order(bk, key[a:b]))
 
     def active(self, name: str) -> Any:
         """View of the active part of one array."""

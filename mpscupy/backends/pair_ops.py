@@ -30,7 +30,6 @@ class PairView:
     def __init__(self, backend: Backend, pairs: Any, x: Any, first: int, measured: bool) -> None:
         self.backend, self.pairs, self.x = backend, pairs, x
         self.first, self.measured = int(first), measured
-        self._k: dict[int, int] = {}
         self._dx: Any = None
         self._r: Any = None
 
@@ -42,9 +41,7 @@ class PairView:
     def offset(self, row: int) -> int:
         """Index of the first pair of ``row`` (the pairs' host cache: the neighbour stage fetches
         the block starts with the search, in one transfer)."""
-        if row not in self._k:
-            self._k[row] = self.pairs.offset(row)
-        return self._k[row]
+        return self.pairs.offset(row)
 
     def i(self, row: int) -> Any:
         """Row (global particle index) of every pair of the rows from ``row`` on."""

@@ -96,7 +96,7 @@ class MixedPCG(Solver):
         self, backend: Any, A: Any, b: Any, x0: Any, rtol: float, maxiter: int, bnorm: float
     ) -> Outcome:
         xp = backend.xp
-        every = self._pcg.check_every or (16 if backend.is_gpu else 1)
+        every = self._pcg.check_interval(backend)
         dtype = xp.result_type(A.dtype, b.dtype, xp.float32)
         A32 = float32_valued(backend, A)
         diag = _Diagonal(backend, A, self.name)

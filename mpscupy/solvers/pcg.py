@@ -58,11 +58,16 @@ class JacobiPCG(Solver):
         self.preconditioner = preconditioner
         self.fused = bool(fused)
 
+    def check_interval(self, backend: Any) -> int:
+        """Iterations between host checks of convergence: ``check_every``, else 16 on a GPU and
+        1 on the CPU (where a check is free)."""
+        return self.check_every or (16 if backend.is_gpu else 1)
+
     def _solve(
         self, backend: Any, A: Any, b: Any, x0: Any, rtol: float, maxiter: int, bnorm: float
     ) -> Outcome:
         xp = backend.xp
-        every = self.check_every or (16 if backend.is_gpu else 1)
+        every = self.check_interval(backend)
         dtype = xp.result_type(A.dtype, b.dtype, xp.float32)
         diag = _Diagonal(backend, A) if self.preconditioner == "jacobi" else None
         dinv = None
