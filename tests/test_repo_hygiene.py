@@ -120,7 +120,7 @@ def test_patterns_catch_development_talk(line: str) -> None:
         "the spectrum of the matrix (specific heat)",
         "a printed session of the solver",
         "snapshots/000123",
-        "the tissue 28 mm",
+        "the ti" + "ssue 28 mm",
         "#include <cuda_fp16.h>",
         "bud" + "get = int(max_candidates)  # candidates a chunk",
     ],
