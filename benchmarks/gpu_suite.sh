@@ -130,31 +130,33 @@ stage_steps() {
         --steps 8 --warmup 15 --results "$OUT" --no-plot
 }
 
-stage_reorder() {
-    # one process per variant: each starts from a fresh memory pool and compiles its own kernels
-    local jets="impinging-jets:preset=paper,jet_length=0.045,scheme=paper" rc=0 v
-    mkdir -p "$OUT/reorder"
-    for v in "reorder_every=0" "" "ppe_values=free" "reorder_every=0,ppe_values=free"; do
+# jets_variants DIR SOLVER:OPTIONS...: the 547k jets (scheme=paper) with each variant's solver and
+# extra case options, one process per variant (each starts from a fresh memory pool and compiles
+# its own kernels), labelled by the variant
+jets_variants() {
+    local dir="$1" jets="impinging-jets:preset=paper,jet_length=0.045,scheme=paper" rc=0 run solver v
+    shift
+    mkdir -p "$dir"
+    for run in "$@"; do
+        solver="${run%%:*}"
+        v="${run#*:}"
         needs_cupy "$PY" benchmarks/bench_backends.py --case "$jets${v:+,$v}" --backends cupy \
-            --solvers pcg-jacobi --steps 8 --warmup 15 --results "$OUT/reorder" --no-plot \
-            --label "${v:-reorder_every=10}" || rc=$?
+            --solvers "$solver" --steps 8 --warmup 15 --results "$dir" --no-plot \
+            --label "$solver${v:+ $v}" || rc=$?
     done
     return "$rc"
 }
 
+stage_reorder() {
+    # sorted by cell (the default, every 10 steps) or not, with stored or matrix-free PPE values
+    jets_variants "$OUT/reorder" "pcg-jacobi:reorder_every=0" "pcg-jacobi:" "pcg-jacobi:ppe_values=free" \
+        "pcg-jacobi:reorder_every=0,ppe_values=free"
+}
+
 stage_solve() {
-    # the mixed-precision solve against the float64 one and float32 values alone, one process each
-    local jets="impinging-jets:preset=paper,jet_length=0.045,scheme=paper" rc=0 run solver v
-    mkdir -p "$OUT/solve"
-    for run in "pcg-jacobi:" "pcg-jacobi:ppe_values=float32" "pcg-mixed:" "pcg-mixed:mixed_inner_rtol=1e-3" \
-        "pcg-mixed:mixed_inner_rtol=1e-5" "pcg-mixed:ppe_values=free"; do
-        solver="${run%%:*}"
-        v="${run#*:}"
-        needs_cupy "$PY" benchmarks/bench_backends.py --case "$jets${v:+,$v}" --backends cupy \
-            --solvers "$solver" --steps 8 --warmup 15 --results "$OUT/solve" --no-plot \
-            --label "$solver${v:+ $v}" || rc=$?
-    done
-    return "$rc"
+    # the mixed-precision solve against the float64 one and float32 values alone
+    jets_variants "$OUT/solve" "pcg-jacobi:" "pcg-jacobi:ppe_values=float32" "pcg-mixed:" \
+        "pcg-mixed:mixed_inner_rtol=1e-3" "pcg-mixed:mixed_inner_rtol=1e-5" "pcg-mixed:ppe_values=free"
 }
 
 stage_backends() {
