@@ -238,3 +238,32 @@ def test_step_reproduces_pinned_numbers(backend, scene, params, p_sum, u_sum, it
     rel = 1e-6 if gpu else 1e-11
     assert p.sum() == pytest.approx(p_sum, rel=rel)
     assert np.abs(u).sum() == pytest.approx(u_sum, rel=rel)
+
+
+def test_explicit_record_sees_each_force_and_they_sum_to_the_step(backend):
+    # a diagnostic reads each explicit force apart; their sum is what moved u to u* (collisions
+    # off: they would correct u* after the forces)
+    case = make_case(
+        "droplet", dim=2, R=5e-4, l0=1e-4, shape="square", scheme="capillary", nu=1e-5, collision=False
+    )
+    sim = Simulation(case, backend=backend, solver="pcg-jacobi", timing=False)
+    seen: list = []
+
+    def record(s, name, acc):
+        # with u^n as the forces see it: the state's velocity is u^{n+1} once the step has ended
+        u_n = np.asarray(backend.to_host(s.u[s.state.fluid])).copy()
+        seen.append((name, np.asarray(backend.to_host(acc)).copy(), s, u_n))
+
+    sim.method.explicit.record = record
+    sim.step()  # the first step starts at rest: let the viscous term see a velocity field
+    seen.clear()
+    sim.step()
+    names = [n for n, *_ in seen]
+    assert names == [st.name for st in sim.method.explicit.stages]
+    assert {"viscosity", "surface_tension"} <= set(names)
+    s = seen[0][2]
+    fl = s.state.fluid
+    du = (np.asarray(backend.to_host(s.u_star[fl])) - seen[0][3]) / s.dt
+    total = sum(a for _, a, *_ in seen)
+    assert all(np.abs(a).max() > 0 for _, a, *_ in seen)
+    np.testing.assert_allclose(du, total, rtol=0, atol=1e-9 * np.abs(total).max())

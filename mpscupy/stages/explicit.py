@@ -3,6 +3,9 @@ then the corrections of u* (collision) after the move."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from mpscupy.physics import Stage, StageContext
 from mpscupy.stages.step_data import StepData
 
@@ -12,6 +15,9 @@ class ExplicitForces:
 
     def __init__(self, stages: list[Stage], l0: float) -> None:
         self.stages, self.l0 = stages, l0
+        #: called as ``record(step_data, stage_name, acceleration)`` for every stage of every
+        #: step when set (diagnostics that need each force apart; the sum alone reaches u*)
+        self.record: Callable[[StepData, str, Any], None] | None = None
 
     def run(self, s: StepData) -> None:
         st = s.state
@@ -23,10 +29,13 @@ class ExplicitForces:
             st.n_fluid, fl, st.dim, self.l0, s.dt, s.time, pairs=p, ops=s.ops,
         )  # fmt: skip
         s.u_star = s.u.copy()
-        if self.stages:
-            acc = self.stages[0].acceleration(s.context)
-            for stage in self.stages[1:]:
-                acc = acc + stage.acceleration(s.context)
+        acc = None
+        for stage in self.stages:
+            a = stage.acceleration(s.context)
+            if self.record is not None:
+                self.record(s, stage.name, a)
+            acc = a if acc is None else acc + a
+        if acc is not None:
             s.u_star[fl] += s.dt * acc
         s.x_star = s.x.copy()
         s.x_star[fl] += s.dt * s.u_star[fl]

@@ -20,7 +20,6 @@ from scipy.spatial import cKDTree
 from mpscupy.scenes import make_case
 from mpscupy.scenes.droplet import n2_period
 from mpscupy.simulation import Simulation
-from mpscupy.stages import explicit
 
 RADIUS = 1e-3
 
@@ -38,26 +37,16 @@ def main() -> None:
     T = n2_period(2, p["sigma"], p["rho"], R)
     uc = (p["sigma"] / (p["rho"] * R)) ** 0.5
     ac, pc = uc * uc / l0, p["sigma"] / R
-    seen: dict = {}
-    run_explicit = explicit.ExplicitForces.run
-
-    def recording_run(self, s):
-        accs = []
-        for stage in self.stages:
-
-            def rec(ctx, f=stage.acceleration, name=stage.name):
-                out = f(ctx)
-                accs.append((name, np.asarray(out).copy()))
-                return out
-
-            stage.acceleration = rec
-        run_explicit(self, s)
-        for stage in self.stages:
-            del stage.acceleration
-        seen["acc"], seen["s"] = accs, s
-
-    explicit.ExplicitForces.run = recording_run
+    seen: dict = {"acc": []}
     sim = Simulation(case, backend="numpy", solver="pcg-jacobi", timing=False)
+
+    def record(s, name, acc):
+        # a new step starts with the first stage: keep only the latest step's forces
+        if seen.get("s") is not s:
+            seen["acc"], seen["s"] = [], s
+        seen["acc"].append((name, np.asarray(acc).copy()))
+
+    sim.method.explicit.record = record
 
     def cb(sim):
         d = seen.get("s")
