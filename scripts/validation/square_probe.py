@@ -7,6 +7,12 @@ particle, in l0) and the three fastest particles (r/R, degrees from the nearest 
 surface flag, p).
 
     python scripts/validation/square_probe.py --resolution 40 --until 0.34 --set nu=1e-5
+
+Two variants that no parameter spells, wrapped around this run's own stage objects:
+``--clamp-surface-only`` clamps the negative pressures of the surface particles only, and
+``--background-pressure X`` adds X sigma/R to the pressure in the gradient of the particles not
+on the surface (a repulsion from crowded neighbours). The line also gives the mean
+(n* - n0)/n0 of the particles within 0.6 R ("deep"), whose pressure it sets.
 """
 
 from __future__ import annotations
@@ -30,6 +36,8 @@ def main() -> None:
     ap.add_argument("--until", type=float, default=0.34, help="run length in n = 2 periods")
     ap.add_argument("--every", type=int, default=100)
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--clamp-surface-only", action="store_true")
+    ap.add_argument("--background-pressure", type=float, default=0.0, help="in sigma/R")
     a = ap.parse_args()
     R, l0 = RADIUS, RADIUS / a.resolution
     case = make_case("droplet", dim=2, R=R, l0=l0, shape="square", **dict(kv.split("=", 1) for kv in a.set))
@@ -47,6 +55,10 @@ def main() -> None:
         seen["acc"].append((name, np.asarray(acc).copy()))
 
     sim.method.explicit.record = record
+    if a.clamp_surface_only:
+        clamp_surface_only(sim)
+    if a.background_pressure:
+        add_background_pressure(sim, a.background_pressure * pc)
 
     def cb(sim):
         d = seen.get("s")
@@ -66,6 +78,9 @@ def main() -> None:
         rot = tree.query(np.stack([-y[:, 1], y[:, 0]], axis=1))[0]
         mirror = tree.query(np.stack([-y[:, 0], y[:, 1]], axis=1))[0]
         asym = np.maximum(rot, mirror).mean() / l0
+        n_star = np.asarray(d.n_star)[st.n_boundary - st.n_dummy :]
+        deep = ~surf & (r < 0.6 * R)
+        offset = ((n_star[deep] - sim.method.n0) / sim.method.n0).mean() if deep.any() else np.nan
         forces = " ".join(f"{n} {np.linalg.norm(q, axis=1).max() / ac:.3g}" for n, q in seen["acc"])
         fast = "; ".join(
             f"{r[i] / R:.3f} {diag[i]:.0f} {int(surf[i])} {pr[i] / pc:.2f}" for i in np.argsort(sp)[-3:][::-1]
@@ -76,6 +91,7 @@ def main() -> None:
             f" | p {pr.min() / pc:.2f}..{pr.max() / pc:.2f} interior {pr[~surf].mean() / pc:.2f}"
             f" surface {pr[surf].mean() / pc:.2f} zero {int(((pr <= 0) & ~surf).sum())}/{int((~surf).sum())}"
             f" surface-inside-0.85R {int((surf & (r < 0.85 * R)).sum())}"
+            f" deep (n*-n0)/n0 {offset:+.1e} p {pr[deep].mean() / pc if deep.any() else np.nan:.2f}"
             f" | closest {dist.min() / l0 if len(dist) else np.inf:.3f} | fastest {fast}",
             flush=True,
         )
@@ -83,6 +99,47 @@ def main() -> None:
     t0 = time.perf_counter()
     sim.run(t_end=a.until * T, progress=False, callback=cb)
     print(f"wall {time.perf_counter() - t0:.0f} s, {sim.step_count} steps")
+
+
+def clamp_surface_only(sim: Simulation) -> None:
+    """The solve's negative pressures clamped on the surface particles only (this run's stage)."""
+    solve = sim.method.solve
+    solve.clamp = False
+    run = solve.run
+
+    def surface_clamped(s, timings):
+        run(s, timings)
+        s.pressure = np.where(np.asarray(s.surface, bool), np.maximum(s.pressure, 0.0), s.pressure)
+
+    solve.run = surface_clamped
+
+
+def add_background_pressure(sim: Simulation, p_b: float) -> None:
+    """grad p += the gradient of a uniform p_b, on the particles not on the surface."""
+    gradient = sim.method.gradient
+    run = gradient.run
+
+    def with_background(s):
+        run(s)
+        st = s.state
+        uniform = np.zeros(st.n)
+        uniform[st.n_dummy :] = p_b
+        c = gradient.c
+        g, _ = s.ops.pressure_gradient(
+            s.at_star,
+            uniform,
+            gradient.scheme,
+            gradient.corrected,
+            st.n_dummy,
+            st.n_boundary,
+            c.re_n,
+            c.n0,
+            c.l0,
+        )
+        inside = ~np.asarray(s.surface, bool)[st.n_boundary - st.n_dummy :]
+        s.grad = s.grad + g * inside[:, None]
+
+    gradient.run = with_background
 
 
 if __name__ == "__main__":
