@@ -80,3 +80,17 @@ def dam_break_pressures():
         return pa, pb, scale
 
     return run
+
+
+@pytest.fixture
+def terminal_sigint():
+    """SIGINT as a terminal's foreground process has it (Python's KeyboardInterrupt handler), for
+    the tests of Ctrl-C. A test run started in the background (``cmd &``, nohup) inherits SIGINT
+    ignored, and the code rightly leaves an ignored SIGINT alone; restored afterwards."""
+    import signal
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)

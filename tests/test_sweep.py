@@ -431,7 +431,7 @@ def _sigint_ignored() -> bool:
     return signal.getsignal(signal.SIGINT) == signal.SIG_IGN
 
 
-def test_local_workers_leave_ctrl_c_to_the_client():
+def test_local_workers_leave_ctrl_c_to_the_client(terminal_sigint):
     """Ctrl-C signals the whole process group: the local cluster's worker processes ignore it
     (else each prints a KeyboardInterrupt traceback), the client reports it in one line."""
     from mpscupy.sweep import _client
@@ -478,6 +478,8 @@ def test_ctrl_c_while_the_cluster_starts_is_one_line(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, signalled as a whole like a terminal's
+        # and SIGINT not ignored, as in a terminal (a test run in the background passes SIG_IGN on)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.monotonic() + 120

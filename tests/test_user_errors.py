@@ -305,7 +305,7 @@ def test_sigterm_keeps_the_files_marks_interrupted_and_resumes(tmp_path):
     assert info2["steps"] > info["steps"] and info2["snapshot_every"] == pytest.approx(0.01)
 
 
-def test_sigint_in_the_python_api_stops_between_steps(tmp_path):
+def test_sigint_in_the_python_api_stops_between_steps(tmp_path, terminal_sigint):
     """Ctrl-C (here sent by a callback) stops after the step: snapshot, status, Interrupted."""
     from mpscupy import Simulation, make_case
     from mpscupy.errors import Interrupted
