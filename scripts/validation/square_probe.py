@@ -8,8 +8,9 @@ surface flag, p).
 
     python scripts/validation/square_probe.py --resolution 40 --until 0.34 --set nu=1e-5
 
-Two variants that no parameter spells, wrapped around this run's own stage objects:
-``--clamp-surface-only`` clamps the negative pressures of the surface particles only, and
+Three variants that no parameter spells, wrapped around this run's own stage objects:
+``--clamp-surface-only`` clamps the negative pressures of the surface particles only,
+``--pressure-floor X`` clamps the pressures at -X sigma/R instead of 0, and
 ``--background-pressure X`` adds X sigma/R to the pressure in the gradient of the particles not
 on the surface (a repulsion from crowded neighbours). The line also gives the mean
 (n* - n0)/n0 of the particles within 0.6 R ("deep"), whose pressure it sets.
@@ -37,6 +38,7 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=100)
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--clamp-surface-only", action="store_true")
+    ap.add_argument("--pressure-floor", type=float, default=0.0, help="in sigma/R")
     ap.add_argument("--background-pressure", type=float, default=0.0, help="in sigma/R")
     a = ap.parse_args()
     R, l0 = RADIUS, RADIUS / a.resolution
@@ -55,8 +57,8 @@ def main() -> None:
         seen["acc"].append((name, np.asarray(acc).copy()))
 
     sim.method.explicit.record = record
-    if a.clamp_surface_only:
-        clamp_surface_only(sim)
+    if a.clamp_surface_only or a.pressure_floor:
+        clamp_pressure(sim, surface_only=a.clamp_surface_only, floor=-a.pressure_floor * pc)
     if a.background_pressure:
         add_background_pressure(sim, a.background_pressure * pc)
 
@@ -101,17 +103,19 @@ def main() -> None:
     print(f"wall {time.perf_counter() - t0:.0f} s, {sim.step_count} steps")
 
 
-def clamp_surface_only(sim: Simulation) -> None:
-    """The solve's negative pressures clamped on the surface particles only (this run's stage)."""
+def clamp_pressure(sim: Simulation, surface_only: bool, floor: float) -> None:
+    """The solve's pressures clamped at ``floor`` (<= 0), on the surface particles only if asked
+    (this run's own stage)."""
     solve = sim.method.solve
     solve.clamp = False
     run = solve.run
 
-    def surface_clamped(s, timings):
+    def clamped(s, timings):
         run(s, timings)
-        s.pressure = np.where(np.asarray(s.surface, bool), np.maximum(s.pressure, 0.0), s.pressure)
+        low = np.maximum(s.pressure, floor)
+        s.pressure = np.where(np.asarray(s.surface, bool), low, s.pressure) if surface_only else low
 
-    solve.run = surface_clamped
+    solve.run = clamped
 
 
 def add_background_pressure(sim: Simulation, p_b: float) -> None:
