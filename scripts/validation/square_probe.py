@@ -72,15 +72,16 @@ def main() -> None:
         y = x - x.mean(axis=0)
         r = np.linalg.norm(y, axis=1)
         diag = np.abs(np.degrees(np.arctan2(y[:, 1], y[:, 0])) % 90.0 - 45.0)
-        pr = np.asarray(d.pressure)[st.n_boundary - st.n_dummy :]
-        surf = np.asarray(d.surface)[st.n_boundary - st.n_dummy :].astype(bool)
+        f0 = st.n_boundary - st.n_dummy  # the fluid's first row among the pressure carriers
+        pr = np.asarray(d.pressure)[f0:]
+        surf = np.asarray(d.surface)[f0:].astype(bool)
         gp = np.linalg.norm(np.asarray(d.grad), axis=1) / p["rho"]
         dist = np.asarray(d.closest[0])
         tree = cKDTree(y)
         rot = tree.query(np.stack([-y[:, 1], y[:, 0]], axis=1))[0]
         mirror = tree.query(np.stack([-y[:, 0], y[:, 1]], axis=1))[0]
         asym = np.maximum(rot, mirror).mean() / l0
-        n_star = np.asarray(d.n_star)[st.n_boundary - st.n_dummy :]
+        n_star = np.asarray(d.n_star)[f0:]
         deep = ~surf & (r < 0.6 * R)
         offset = ((n_star[deep] - sim.method.n0) / sim.method.n0).mean() if deep.any() else np.nan
         forces = " ".join(f"{n} {np.linalg.norm(q, axis=1).max() / ac:.3g}" for n, q in seen["acc"])
@@ -128,18 +129,7 @@ def add_background_pressure(sim: Simulation, p_b: float) -> None:
         st = s.state
         uniform = np.zeros(st.n)
         uniform[st.n_dummy :] = p_b
-        c = gradient.c
-        g, _ = s.ops.pressure_gradient(
-            s.at_star,
-            uniform,
-            gradient.scheme,
-            gradient.corrected,
-            st.n_dummy,
-            st.n_boundary,
-            c.re_n,
-            c.n0,
-            c.l0,
-        )
+        g, _ = gradient.of(s, uniform)
         inside = ~np.asarray(s.surface, bool)[st.n_boundary - st.n_dummy :]
         s.grad = s.grad + g * inside[:, None]
 

@@ -6,6 +6,8 @@ matrix (``gradient_correction``) applies to any of them.
 
 from __future__ import annotations
 
+from typing import Any
+
 from mpscupy.stages.pressure_gradient.base import GradientScheme
 from mpscupy.stages.pressure_gradient.eq5 import Eq5
 from mpscupy.stages.pressure_gradient.minimum import Minimum
@@ -27,8 +29,13 @@ class PressureGradient:
         st, xp = s.state, s.backend.xp
         p_all = xp.zeros(st.n, dtype=s.x_star.dtype)
         p_all[st.n_dummy :] = s.pressure
-        c = self.c
-        s.grad, s.closest = s.ops.pressure_gradient(
+        s.grad, s.closest = self.of(s, p_all)
+
+    def of(self, s: StepData, p_all: Any) -> tuple[Any, tuple[Any, Any]]:
+        """grad p of the fluid at r* for the pressures ``p_all`` of every particle (the dummy
+        ones' unread), and the guard's candidate closest pairs."""
+        st, c = s.state, self.c
+        return s.ops.pressure_gradient(
             s.at_star, p_all, self.scheme, self.corrected, st.n_dummy, st.n_boundary, c.re_n, c.n0, c.l0
         )
 
