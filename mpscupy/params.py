@@ -137,9 +137,10 @@ NUMERICS = {
         "ppe_source",
         "density",
         str,
-        "PPE source: 'density' = relax (n* - n0)/n0 (eq. 8) or 'mixed' = -dt div u* + gamma (n* - n0)/n0 "
-        "(Tanaka & Masunaga 2010)",
-        choices=("density", "mixed"),
+        "PPE source: 'density' = relax (n* - n0)/n0 (eq. 8), 'mixed' = -dt div u* + gamma (n* - n0)/n0 "
+        "(Tanaka & Masunaga 2010) or 'ecs' = -dt div u* (1 + |delta|) + |dt div u*| delta, delta = "
+        "(n* - n0)/n0 (the error-compensating terms of Khayyer & Gotoh 2011 on the divergence)",
+        choices=("density", "mixed", "ecs"),
     ),
     "source_gamma": Param(
         "source_gamma",

@@ -158,6 +158,33 @@ def test_mixed_source_replaces_only_the_right_hand_side(backend):
     assert p.min() > -1e-12 and p.max() > 0
 
 
+def test_ecs_source_weighs_the_density_error_by_the_particles_own_rate(backend):
+    # Khayyer & Gotoh's error compensation on the divergence: b = -dt div (1 + |delta|)
+    # + |dt div| delta. A particle that does not compress or expand gets no source whatever its
+    # density error (eq. 8 would push it with relax delta); one that compresses while
+    # over-dense gets more than the divergence alone asks for
+    from mpscupy.stages.ppe_source import ppe_source
+
+    n0, dt = 10.0, 1e-3
+    div = backend.asarray(np.array([0.0, 0.0, -2.0, -2.0, 3.0]))
+    nstar = backend.asarray(n0 * np.array([1.01, 0.98, 1.01, 0.99, 1.02]))
+    src = ppe_source({"ppe_source": "ecs"}, n0)
+    assert src.needs_divergence
+
+    class S:
+        pass
+
+    s = S()
+    s.n_star, s.div_u, s.dt, s.backend = nstar, div, dt, backend
+    src.run(s)
+    b = backend.to_host(s.source)
+    delta = np.array([0.01, -0.02, 0.01, -0.01, 0.02])
+    rate = dt * np.array([0.0, 0.0, -2.0, -2.0, 3.0])
+    np.testing.assert_allclose(b, -rate * (1 + np.abs(delta)) + np.abs(rate) * delta, rtol=1e-12)
+    assert b[0] == 0.0 and b[1] == 0.0
+    assert b[2] > 2e-3 * 1.01 > b[3] > 2e-3 * 0.98
+
+
 def test_mixed_source_and_corrected_hold_still_water(backend):
     # 15 layers for 1 s: with eq. 8 and the plain gradient the top layers carry ~20% too much
     # pressure (measured 1.21 at 3 layers below the top, KE 0.45 J/m at the end); with the

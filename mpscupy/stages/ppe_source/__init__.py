@@ -9,9 +9,14 @@ from __future__ import annotations
 
 from mpscupy.stages.ppe_source.base import PPESource
 from mpscupy.stages.ppe_source.density import DensitySource
+from mpscupy.stages.ppe_source.ecs import ErrorCompensatingSource
 from mpscupy.stages.ppe_source.mixed import MixedSource
 
-SOURCES: dict[str, type[PPESource]] = {"density": DensitySource, "mixed": MixedSource}
+SOURCES: dict[str, type[PPESource]] = {
+    "density": DensitySource,
+    "mixed": MixedSource,
+    "ecs": ErrorCompensatingSource,
+}
 
 
 def ppe_source(params: dict, n0: float) -> PPESource:
