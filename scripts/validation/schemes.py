@@ -31,7 +31,6 @@ EARLIER_CAPILLARY = {
         "2026-12-14",
         "Intel Xeon @ 2.60GHz",
     ),
-    "droplet_2d_R20_numpy_ellipse_surface_tension_model-csf_csf_form-stress.json": ("2026-12-17", "CPU"),
     "droplet_2d_R40_numpy_circle_surface_tension_model-csf_csf_form-stress.json": ("2026-12-17", "CPU"),
     "droplet_2d_R40_numpy_ellipse_surface_tension_model-csf_csf_form-stress_capillary_safety-0.25.json": (
         "2026-12-14",
@@ -292,6 +291,10 @@ def main() -> None:
             d = {**d, "scheme": "capillary", "params": {}}
         elif "scheme" not in d:
             continue  # a run from before the named schemes, of options that no scheme has
+        elif any(k != "scheme" for k in d.get("params", {})):
+            # a variant: the scheme with options overridden, named so that it reads as one
+            sets = ", ".join(f"{k}={v}" for k, v in d["params"].items() if k != "scheme")
+            d = {**d, "scheme": f"{d['scheme']} ({sets})"}
         if path.name.startswith("hydrostatic"):
             new = hydrostatic_rows(d)
         elif path.name.startswith("droplet"):
