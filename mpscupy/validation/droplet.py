@@ -284,30 +284,38 @@ def shell_sums(rad: np.ndarray, values: np.ndarray, edges: np.ndarray) -> tuple[
     return np.bincount(k, values, minlength=n), np.bincount(k, minlength=n).astype(float)
 
 
-def csf_stress_balance(x: np.ndarray, p: dict) -> tuple[float, float]:
-    """(gamma, p_mech) of a drop held by the stress CSF (``csf_form=stress``): the virial stress of
-    its pairs, S_i = 1/2 sum_j rho a_ij (x_j - x_i), averaged in 1 l0 shells about the centre into
-    a field, gives the drop's tension gamma = int (S_tt - S_rr) dr [N/m] and the interior pressure
-    that mechanical balance of that stress asks for, p_mech = (d - 1) int (S_tt - S_rr)/r dr [Pa]."""
+def csf_anisotropy(x: np.ndarray, p: dict) -> np.ndarray:
+    """S_tt - S_rr of every particle of a drop held by the stress CSF (``csf_form=stress``) [Pa]:
+    the virial stress of its pairs, S_i = 1/2 sum_j rho a_ij (x_j - x_i), along the surface less
+    across it, the surface taken normal to the radius from the drop's centre (S_tt averaged over
+    the d - 1 directions along it). Its integral through the band is the tension."""
     from mpscupy.backends import get_backend
     from mpscupy.physics.base import StageContext
     from mpscupy.physics.csf import ContinuumSurfaceForce
 
     bk = get_backend("numpy")
-    l0, R, d = p["l0"], p["R"], p["dim"]
+    d = p["dim"]
     st = ContinuumSurfaceForce(p)
-    ctx = StageContext.at_rest(bk, x, st.re, l0)
+    ctx = StageContext.at_rest(bk, x, st.re, p["l0"])
     pair, coef = st.stress_pairs(ctx)
-    n = len(x)
-    S = np.zeros((n, d, d))
+    S = np.zeros((len(x), d, d))
     np.add.at(S, ctx.i, 0.5 * p["rho"] * coef * pair[:, :, None] * ctx.dx[:, None, :])
     rv = x - x.mean(axis=0)
-    rad = np.linalg.norm(rv, axis=1)
-    nr = rv / np.maximum(rad, 1e-30)[:, None]
+    nr = rv / np.maximum(np.linalg.norm(rv, axis=1), 1e-30)[:, None]
     srr = np.einsum("ni,nij,nj->n", nr, S, nr)
-    stt = (np.trace(S, axis1=1, axis2=2) - srr) / (d - 1)
+    return (np.trace(S, axis1=1, axis2=2) - srr) / (d - 1) - srr
+
+
+def csf_stress_balance(x: np.ndarray, p: dict) -> tuple[float, float]:
+    """(gamma, p_mech) of a drop held by the stress CSF (``csf_form=stress``): the virial stress of
+    its pairs (``csf_anisotropy``), averaged in 1 l0 shells about the centre into a field, gives
+    the drop's tension gamma = int (S_tt - S_rr) dr [N/m] and the interior pressure that mechanical
+    balance of that stress asks for, p_mech = (d - 1) int (S_tt - S_rr)/r dr [Pa]."""
+    l0, R, d = p["l0"], p["R"], p["dim"]
+    rad = np.linalg.norm(x - x.mean(axis=0), axis=1)
+    aniso = csf_anisotropy(x, p)
     edges = np.arange(0.0, R / l0 + 4.0) * l0
-    total, _ = shell_sums(rad, stt - srr, edges)
+    total, _ = shell_sums(rad, aniso, edges)
     ring = edges[1:] ** d - edges[:-1] ** d
     field = total * l0**d / (np.pi * ring if d == 2 else 4.0 / 3.0 * np.pi * ring)
     rc = 0.5 * (edges[1:] + edges[:-1])
