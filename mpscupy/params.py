@@ -99,6 +99,10 @@ def fraction(v: Any) -> str | None:
     return None if 0 < v <= 1 else "must lie in (0, 1]"
 
 
+def closed_fraction(v: Any) -> str | None:
+    return None if 0 <= v <= 1 else "must lie in [0, 1]"
+
+
 def open_fraction(v: Any) -> str | None:
     return None if 0 < v < 1 else "must lie in (0, 1)"
 
@@ -138,16 +142,18 @@ NUMERICS = {
         "density",
         str,
         "PPE source: 'density' = relax (n* - n0)/n0 (eq. 8), 'mixed' = -dt div u* + gamma (n* - n0)/n0 "
-        "(Tanaka & Masunaga 2010) or 'ecs' = -dt div u* (1 + |delta|) + |dt div u*| delta, delta = "
-        "(n* - n0)/n0 (the error-compensating terms of Khayyer & Gotoh 2011 on the divergence)",
+        "(Tanaka & Masunaga 2010) or 'ecs' = -dt div u* (1 + |delta|) + (|dt div u*| + gamma) delta, "
+        "delta = (n* - n0)/n0 (the error-compensating terms of Khayyer & Gotoh 2011 added to the mixed "
+        "source)",
         choices=("density", "mixed", "ecs"),
     ),
     "source_gamma": Param(
         "source_gamma",
         0.01,
         float,
-        "weight gamma of the density term of the mixed PPE source",
-        check=fraction,
+        "weight gamma of the density term of the mixed and ecs PPE sources (0: none; with "
+        "ppe_source=ecs, Khayyer & Gotoh's terms alone)",
+        check=closed_fraction,
     ),
     "free_surface_pressure": Param(
         "free_surface_pressure",

@@ -160,15 +160,16 @@ def test_mixed_source_replaces_only_the_right_hand_side(backend):
 
 def test_ecs_source_weighs_the_density_error_by_the_particles_own_rate(backend):
     # Khayyer & Gotoh's error compensation on the divergence: b = -dt div (1 + |delta|)
-    # + |dt div| delta. A particle that does not compress or expand gets no source whatever its
-    # density error (eq. 8 would push it with relax delta); one that compresses while
-    # over-dense gets more than the divergence alone asks for
+    # + (|dt div| + gamma) delta. With gamma = 0 a particle that does not compress or expand
+    # gets no source whatever its density error (eq. 8 would push it with relax delta); one
+    # that compresses while over-dense gets more than the divergence alone asks for; gamma
+    # adds the mixed source's fixed density term
     from mpscupy.stages.ppe_source import ppe_source
 
     n0, dt = 10.0, 1e-3
     div = backend.asarray(np.array([0.0, 0.0, -2.0, -2.0, 3.0]))
     nstar = backend.asarray(n0 * np.array([1.01, 0.98, 1.01, 0.99, 1.02]))
-    src = ppe_source({"ppe_source": "ecs"}, n0)
+    src = ppe_source({"ppe_source": "ecs", "source_gamma": 0.0}, n0)
     assert src.needs_divergence
 
     class S:
@@ -183,6 +184,8 @@ def test_ecs_source_weighs_the_density_error_by_the_particles_own_rate(backend):
     np.testing.assert_allclose(b, -rate * (1 + np.abs(delta)) + np.abs(rate) * delta, rtol=1e-12)
     assert b[0] == 0.0 and b[1] == 0.0
     assert b[2] > 2e-3 * 1.01 > b[3] > 2e-3 * 0.98
+    ppe_source({"ppe_source": "ecs", "source_gamma": 0.01}, n0).run(s)
+    np.testing.assert_allclose(backend.to_host(s.source) - b, 0.01 * delta, rtol=1e-12)
 
 
 def test_mixed_source_and_corrected_hold_still_water(backend):
@@ -239,6 +242,9 @@ PINNED = [
      15310.430992694583, 1.3467143119333491, 9, 32),
     ("dam-break", {"dim": 2, "l0": 0.146 / 10, "scheme": "validated"},
      52681.22654560431, 11.778481137947123, 17, 29),
+    # the error-compensating source, pinned when it was added
+    ("dam-break", {"dim": 2, "l0": 0.146 / 10, "scheme": "validated", "ppe_source": "ecs"},
+     52706.7998308095, 11.77808601484238, 17, 29),
     ("impinging-jets", {"preset": "demo", "jet_length": 0.0015, "scheme": "paper", **MIXED_GC},
      18468178.201841578, 6867.780609444129, 11, 270),
 ]  # fmt: skip
@@ -247,7 +253,8 @@ PINNED = [
 @pytest.mark.parametrize("scene,params,p_sum,u_sum,iterations,n_surface", PINNED)
 def test_step_reproduces_pinned_numbers(backend, scene, params, p_sum, u_sum, iterations, n_surface):
     """Five steps of still water, a drop (the paper's potential with the sym gradient and the
-    ghost surface; the capillary scheme), a dam break (the validated scheme) and the demo jets,
+    ghost surface; the capillary scheme), a dam break (the validated scheme; with the
+    error-compensating source) and the demo jets,
     with the paper's scheme and with the mixed source and the corrective matrix: the pressures and
     speeds the step gave before its refactor (whose options these schemes spell out), to round-off
     (1e-11 on numpy, where sorting the particles by cell changes only the order of the sums; 1e-14
