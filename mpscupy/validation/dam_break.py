@@ -42,7 +42,8 @@ def measure(
     ``height_rms_rel_vs_martin_moyce``: the same for the wall height eta/(2a) against
     Martin & Moyce at tau = t sqrt(g/a) up to the end of the run;
     ``front_rms_rel_vs_pysph``: the same for the front against the independent inviscid code
-    (PySPH EDAC at a/40, its one spacing wider column subtracted) at its seven times;
+    (PySPH EDAC at a/40, its one spacing wider column subtracted) at its seven times, which
+    ``front_pysph_T``, ``front_pysph_sim`` and ``front_pysph_ref`` list;
     ``front_lag_vs_martin_moyce``: the delay Delta T (in T) of the simulated front that brings it
     closest (RMS) to the experiment's, a measure of the gate's opening time that the instant
     release of the model lacks (reported, never applied to the other errors). The probe is read
@@ -117,6 +118,9 @@ def measure(
         front_exp_T=fe[esel, 0].tolist(),
         front_exp_sim=z_exp.tolist(),
         front_exp_ref=fe[esel, 1].tolist(),
+        front_pysph_T=ps[:, 2].tolist(),
+        front_pysph_sim=z_sim_ps.tolist(),
+        front_pysph_ref=z_ps.tolist(),
         height_tau=mm[msel, 0].tolist(),
         height_sim=h_sim.tolist(),
         height_ref=mm[msel, 1].tolist(),
