@@ -189,6 +189,9 @@ class Simulation:
         bound = p["speed_limit"] or self.case.scene.speed_bound(p)
         if bound is not None and report.max_speed > bound:
             return f"speed {report.max_speed:.3g} m/s exceeds the bound {bound:.3g} m/s"
+        energy = self.case.scene.energy_bound(p)
+        if energy is not None and report.kinetic_energy > energy:
+            return f"kinetic energy {report.kinetic_energy:.3g} J exceeds the bound {energy:.3g} J"
         return None
 
     def _max_speed(self) -> float:

@@ -143,9 +143,12 @@ def test_kernels_equal_the_reference_path(op_system):
     """The fused kernels (emulated, or the GPU's) against the plain array expressions and the
     library CSR path: the same iterates to rounding, so the same counts and solutions."""
     bk, A, b, x0 = op_system
-    fused = get_solver("pcg-mixed").solve(bk, A, b, x0=x0, rtol=1e-8)
-    plain = get_solver("pcg-mixed", fused=False).solve(bk, A, b, x0=x0, rtol=1e-8)
-    csr = get_solver("pcg-mixed").solve(bk, A.tocsr(), b, x0=x0, rtol=1e-8)
+    # checked every iteration: the fused loop stops on the device at the first iterate that
+    # meets the tolerance, the plain loop only where the host checks (every 16 on a GPU), and
+    # its extra iterations change the refinement's counts
+    fused = get_solver("pcg-mixed", check_every=1).solve(bk, A, b, x0=x0, rtol=1e-8)
+    plain = get_solver("pcg-mixed", fused=False, check_every=1).solve(bk, A, b, x0=x0, rtol=1e-8)
+    csr = get_solver("pcg-mixed", check_every=1).solve(bk, A.tocsr(), b, x0=x0, rtol=1e-8)
     for other in (plain, csr):
         assert other.converged and other.outer_iterations == fused.outer_iterations
         assert abs(other.iterations - fused.iterations) <= (2 if bk.is_gpu else 1)

@@ -33,11 +33,44 @@ def test_coincident_particles_stop_with_a_clear_message(tmp_path, backend):
 def test_far_too_large_time_step_is_caught(tmp_path, backend):
     case = make_case("dam-break", l0=0.146 / 10, cfl=5.0)
     sim = Simulation(case, backend=backend)
-    with pytest.raises(Diverged, match=r"speed .* exceeds the bound"):
+    # which bound trips first, and when, depends on the path's round-off: numpy's array
+    # expressions exceed the energy bound (t = 0.085 s), the emulated fused kernels the speed
+    # bound (0.148 s); on a GPU the speed alone, held under its bound by the halved retries,
+    # let the run reach t = 0.2 s before the energy bound existed
+    with pytest.raises(Diverged, match=r"(speed|kinetic energy) .* exceeds the bound"):
         sim.run(t_end=0.2, snapshot_every=0.01, out=tmp_path, progress=False)
     assert json.loads((tmp_path / "run.json").read_text())["status"] == "diverged"
     last = read_snapshot(tmp_path)
     assert np.isfinite(last["velocity"]).all() and np.isfinite(last["pressure"]).all()
+
+
+def test_energy_bound_is_the_columns_potential_energy():
+    """The dam break's bound against the particles' own potential energy above the floor."""
+    case = make_case("dam-break", l0=0.146 / 20)
+    init = case.build()
+    f = init.kind == 0
+    p = case.params
+    # the floor's wall face is y = 0, the fluid's first row one l0 above it
+    pe = p["rho"] * p["l0"] ** 2 * abs(p["g"]) * init.position[f, 1].sum()
+    # the lattice's rows reach from l0 to 2a, so its centre is l0 / 2 above the column's
+    assert case.scene.energy_bound(p) * (1 + p["l0"] / (2 * p["a"])) == pytest.approx(pe, rel=1e-9)
+    assert make_case("dam-break", g=0.0).scene.energy_bound(make_case("dam-break", g=0.0).params) is None
+
+
+def test_motion_beyond_the_energy_the_column_holds_is_caught(backend):
+    """Still water set moving upward at 1.5 sqrt(g H): the speed is far under its bound (10
+    sqrt(2 g H)), but the kinetic energy is above the column's potential energy, so the first
+    step is refused, retried and the run stops, state restored."""
+    case = make_case("hydrostatic", dim=2, l0=0.01, H=0.1, width=0.05, max_retries=1)
+    init = case.build()
+    vel = np.zeros_like(init.position)
+    vel[init.kind == 0, 1] = 1.5 * np.sqrt(9.81 * 0.1)
+    state = ParticleState.from_host(backend, init.position, vel, init.kind)
+    sim = Simulation(case, backend=backend, state=state)
+    before = sim.state.to_host()["velocity"].copy()
+    with pytest.raises(Diverged, match=r"step 1 .* kinetic energy .* exceeds the bound .* 1 retries"):
+        sim.step()
+    np.testing.assert_array_equal(sim.state.to_host()["velocity"], before)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 7])

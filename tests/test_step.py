@@ -123,8 +123,10 @@ def test_numpy_and_backend_agree_on_first_step(backend):
     a = Simulation(case, backend=backend)
     b = Simulation(case, backend=get_backend("numpy"))
     ra, rb = a.step(), b.step()
-    pa = backend.to_host(a.state.pressure[: a.state.n])
-    pb = b.state.pressure[: b.state.n]
+    # compared in id order: the first step sorts the particles by cell, and particles of one
+    # cell may land in another order on another backend (its sort, its rounding of the keys)
+    pa = backend.to_host(a.state.pressure[: a.state.n])[np.argsort(backend.to_host(a.state.id[: a.state.n]))]
+    pb = b.state.pressure[: b.state.n][np.argsort(b.state.id[: b.state.n])]
     assert ra.n_surface == rb.n_surface
     np.testing.assert_allclose(pa, pb, rtol=1e-6, atol=1e-6 * np.abs(pb).max())
 

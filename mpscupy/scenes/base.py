@@ -80,6 +80,12 @@ class Scene:
         """Largest plausible speed (m/s) for the stability guard; None: no bound."""
         return None
 
+    def energy_bound(self, p: dict[str, Any]) -> float | None:
+        """Largest plausible kinetic energy of the fluid (J, per unit depth in 2D) for the
+        stability guard; None: no bound. A closed scene driven by gravity alone cannot gain more
+        kinetic energy than the potential energy its fluid starts with above the floor."""
+        return None
+
     def snapshot_every(self, p: dict[str, Any]) -> float:
         return self.t_end(p) / 20.0
 

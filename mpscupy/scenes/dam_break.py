@@ -68,6 +68,17 @@ class DamBreak(Scene):
         # free fall over the column height, with a wide margin for splashes
         return 10.0 * math.sqrt(2.0 * abs(p["g"]) * 2.0 * p["a"]) if p["g"] else None
 
+    def energy_bound(self, p: dict[str, Any]) -> float | None:
+        # The column's potential energy above the floor, rho g (a 2a) a per unit depth (times
+        # the depth in 3D). The collapse can turn at most 3/4 of it into motion (the water ends
+        # a layer a/2 deep over the tank's 4a), less what viscosity takes; a step beyond it made
+        # energy, as a far too large time step does while every particle stays under the speed
+        # bound (retried steps, each halved, keep the fastest one just below it).
+        if not p["g"]:
+            return None
+        depth = 1.0 if p["dim"] == 2 else p["width"]
+        return 2.0 * p["rho"] * abs(p["g"]) * p["a"] ** 3 * depth
+
     def t_end(self, p: dict[str, Any]) -> float:
         # T = t sqrt(2g/a) = 3, the range of the Koshizuka & Oka data
         return 3.0 / math.sqrt(2.0 * abs(p["g"]) / p["a"])
