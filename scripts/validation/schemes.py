@@ -303,8 +303,14 @@ def main() -> None:
             new = dam_break_rows(d)
         else:
             continue
+        # the backend from the file's name (every script writes it there); a cupy row's command
+        # reproduces it on cupy
+        backend = "cupy" if "_cupy_" in path.name else "numpy"
         for r in new:
             r["source"] = path.name
+            r["backend"] = backend
+            if backend != "numpy":
+                r["command"] += f" --backend {backend}"
             if earlier is not None:
                 r["earlier_run"] = dict(zip(("date", "cpu"), earlier))
         rows += new
@@ -312,7 +318,8 @@ def main() -> None:
     for r in rows:
         v = "-" if r["value"] is None else f"{r['value']:.4g}"
         print(
-            f"{r['case']:28s} {r['scheme']:10s} {r['quantity'][:50]:50s} {v:>9s} {r['criterion']:>18s} "
+            f"{r['case']:28s} {r['scheme']:10s} {r['backend']:5s} {r['quantity'][:50]:50s} {v:>9s} "
+            f"{r['criterion']:>18s} "
             f"{'-' if r['met'] is None else 'met' if r['met'] else 'NOT met':8s} {r['wall_seconds']:8.0f} s"
         )
 
