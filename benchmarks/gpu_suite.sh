@@ -20,6 +20,10 @@
 #   profile     the neighbour stage piece by piece on the 547k jets -> OUTDIR/neighbors_profile.csv
 #   memory      GPU memory of the search at 2,000,000 particles    -> OUTDIR/memory_neighbors.json
 #   stability   the stiff and extreme cases on cupy                -> OUTDIR/stability.json
+#   spray       the jets at d/l0 = 20, 60 deg / 12.75 m/s, to 3.2 ms with each surface-tension
+#               treatment (scheme=capillary, scheme=paper, capillary with fragment_cohesion=0.2),
+#               analysed over 1.6-3.2 ms: breakup length, angles, SMD, the share of particles
+#               flying alone (about 2 min a run on an H100)     -> OUTDIR/spray/spray.csv, runs
 #   extra_N     each line of $EXTRA, run by bash in the repository root (for validation runs):
 #                 EXTRA="python scripts/validation/dam_break.py --backend cupy" bash benchmarks/gpu_suite.sh out
 #
@@ -40,7 +44,7 @@ cd "$(dirname "$0")/.." || exit 2
 ROOT="$PWD"
 PY="${PYTHON:-python}"
 export PYTHONPATH="$ROOT${PYTHONPATH:+:$PYTHONPATH}"
-STAGES="${STAGES:-env tests cuda_source steps reorder solve backends neighbors profile memory stability}"
+STAGES="${STAGES:-env tests cuda_source steps reorder solve backends neighbors profile memory stability spray}"
 : > "$OUT/stages.txt"
 FAILED=0
 HAVE_CUPY=0
@@ -179,6 +183,40 @@ stage_memory() {
 
 stage_stability() {
     needs_cupy "$PY" benchmarks/stability.py --backend cupy --json "$OUT/stability.json"
+}
+
+stage_spray() {
+    local rc=0 v label sets kv
+    needs_cupy true || return 3
+    mkdir -p "$OUT/spray"
+    for v in "scheme=capillary" "scheme=paper" "scheme=capillary fragment_cohesion=0.2"; do
+        label="${v// /_}"
+        label="${label//=/-}"
+        sets=""
+        for kv in $v; do sets="$sets --set $kv"; done
+        # shellcheck disable=SC2086
+        needs_cupy "$PY" -m mpscupy run impinging-jets --backend cupy --set preset=paper $sets \
+            --t-end 3.2e-3 --snapshot-every 4e-4 --out "$OUT/spray/$label" --overwrite --progress-every 60 &&
+            "$PY" -m mpscupy analyze "$OUT/spray/$label" --from 1.6e-3 || rc=$?
+    done
+    "$PY" - "$OUT/spray" << 'PY'
+import sys
+from pathlib import Path
+
+import xarray as xr
+
+out = Path(sys.argv[1])
+keys = ("breakup_length", "spray_angle", "spray_angle_edges", "spray_angle_flux", "lone_fraction")
+with open(out / "spray.csv", "w") as fh:
+    fh.write("run," + ",".join(f"{k}_mean,{k}_sem_eff" for k in keys) + ",smd_10mm,smd_20mm\n")
+    for f in sorted(out.glob("*/spray.nc")):
+        ds = xr.open_dataset(f)
+        vals = [f"{float(ds[k + s]):.6g}" for k in keys for s in ("_mean", "_sem_eff")]
+        smd = [f"{float(v):.6g}" for v in ds["smd_mean"].values]
+        fh.write(",".join([f.parent.name, *vals, *smd]) + "\n")
+print((out / "spray.csv").read_text())
+PY
+    return "$rc"
 }
 
 for s in $STAGES; do

@@ -157,3 +157,73 @@ def test_stress_form_pulls_a_lifted_particle_back(backend):
     ts = p["sigma"] * tau_t / (tau_t - tau_n)
     assert -f[k, 1] / (2 * ts * d) == pytest.approx(1.0, abs=0.1)
     assert np.abs(f.sum(axis=0)).max() < 1e-12 * p["sigma"]
+
+
+def _stretched_line(n: int, l0: float, v: float) -> tuple[np.ndarray, np.ndarray]:
+    pos = np.zeros((n, 3))
+    pos[:, 0] = (np.arange(n) - (n - 1) / 2.0) * l0
+    vel = np.zeros_like(pos)
+    vel[:, 0] = v * pos[:, 0] / np.abs(pos[:, 0]).max()
+    return pos, vel
+
+
+@pytest.mark.parametrize("cohesion", [0.0, 0.2])
+def test_fragment_cohesion_holds_a_stretching_ligament(backend, cohesion):
+    """Five particles in a line, ends moving apart at 0.3 m/s (3D, l0 = 50 um, 0.2 ms): the
+    capillary stress alone lets them coast (extent 4 -> 6.4 l0, the ballistic figure); with the
+    pair potential on fragments they stay together (4.2 l0 measured; Kondo's potential alone,
+    scheme=paper: 3.9)."""
+    from mpscupy import Simulation
+    from mpscupy.state import ParticleState
+
+    l0 = 5e-5
+    pos, vel = _stretched_line(5, l0, 0.3)
+    case = make_case("droplet", dim=3, R=4 * l0, l0=l0, scheme="capillary", fragment_cohesion=cohesion)
+    sim = Simulation(case, backend=backend, state=ParticleState.from_host(backend, pos, vel))
+    sim.run(t_end=2e-4, progress=False)
+    x = sim.state.to_host()["position"][:, 0]
+    extent = float(np.ptp(x)) / l0
+    if cohesion == 0.0:
+        assert extent == pytest.approx(4.0 + 2 * 0.3 * 2e-4 / l0, abs=0.05)
+    else:
+        assert 3.5 < extent < 4.6
+
+
+@pytest.mark.parametrize("dim,shape", [(2, "circle"), (2, "square"), (3, "circle"), (3, "square")])
+def test_fragment_cohesion_leaves_a_resolved_drop_alone(backend, dim, shape):
+    """The lattice drops' fewest liquid neighbours within re_st are 0.43 / 0.36 / 0.43 / 0.23 of a
+    full neighbourhood (disk, square's corner, sphere, cube's corner): at 0.2 no particle is a
+    fragment, and the force is exactly the stress's."""
+    l0 = 1e-4
+    case = make_case(
+        "droplet", dim=dim, R=1e-3 if dim == 2 else 5e-4, l0=l0, shape=shape, fragment_cohesion=0.2
+    )
+    stage = ContinuumSurfaceForce(case.params)
+    ctx = StageContext.at_rest(backend, case.build().position, stage.re * 1.01, l0)
+    np.testing.assert_array_equal(backend.to_host(stage.fragment_cohesion(ctx)), 0.0)
+    plain = ContinuumSurfaceForce(
+        make_case("droplet", dim=dim, R=1e-3 if dim == 2 else 5e-4, l0=l0, shape=shape).params
+    )
+    np.testing.assert_array_equal(
+        backend.to_host(stage.acceleration(ctx)), backend.to_host(plain.acceleration(ctx))
+    )
+
+
+def test_fragment_cohesion_is_antisymmetric_between_a_fragment_and_a_sheet(backend):
+    """A three-particle fragment 2.8 l0 off a flat slab (few neighbours: the slab's are mostly
+    beyond re_st): the fragment's pairs with the slab carry
+    the potential too (w_ij = max(w_i, w_j)), so the slab is pulled as hard as the fragment is and
+    the total force is zero; the fragment is pulled towards the slab."""
+    l0 = 1e-4
+    g = np.stack(np.meshgrid(np.arange(-6, 7), np.arange(-6, 7), np.arange(-3, 1), indexing="ij"), -1)
+    slab = g.reshape(-1, 3).astype(float) * l0
+    frag = np.array([[0.0, 0.0, 2.8], [1.0, 0.0, 2.8], [0.5, 0.8, 2.9]]) * l0
+    x = np.concatenate([slab, frag])
+    case = make_case("droplet", dim=3, R=1e-3, l0=l0, fragment_cohesion=0.2)
+    stage = ContinuumSurfaceForce(case.params)
+    ctx = StageContext.at_rest(backend, x, stage.re * 1.01, l0)
+    a = backend.to_host(stage.fragment_cohesion(ctx))
+    top = a[: len(slab)]
+    assert np.abs(a[len(slab) :]).max() > 0 and np.abs(top).max() > 0  # both sides feel it
+    np.testing.assert_allclose(a.sum(axis=0), 0.0, atol=1e-9 * np.abs(a).max())
+    assert a[len(slab) :, 2].mean() < 0  # the fragment is pulled down onto the slab

@@ -115,6 +115,11 @@ class Ops:
             return self.fused.csf_stress(ctx, stage)
         return stage.stress_acceleration(ctx)
 
+    def fragment_cohesion(self, ctx: Any, stage: Any) -> Any:
+        """The pair potential on the fragments below the CSF band (physics/csf.py; reference
+        only: gathered array expressions on the fragments' pairs)."""
+        return stage.fragment_cohesion(ctx)
+
     def csf_curvature(self, ctx: Any, stage: Any) -> Any:
         """The CSF curvature force sigma kappa grad c / rho of ``stage`` (reference only)."""
         return stage.curvature_acceleration(ctx)

@@ -85,7 +85,7 @@ import numpy as np
 
 from mpscupy.operators import lattice_distances, lattice_offsets
 from mpscupy.physics.base import StageContext
-from mpscupy.physics.surface_tension import SurfaceForce
+from mpscupy.physics.surface_tension import SurfaceForce, coefficient, potential_derivative
 
 
 def smooth_weight(r: Any, re: float, xp: Any = np) -> Any:
@@ -168,6 +168,11 @@ class ContinuumSurfaceForce(SurfaceForce):
         self.form = str(params["csf_form"])
         self.D = divergence_normalisation(self.dim, self.re / l0) / l0**2
         self.B = tension_normalisation(self.dim, self.re / l0, self.threshold * l0)
+        #: fragment cohesion: the liquid-neighbour count below which a particle's pairs get
+        #: Kondo's potential (0: off), and the potential's coefficient C (eq. 15)
+        full = int((lattice_distances(self.dim, self.re / l0) < self.re / l0).sum())
+        self.fragment_count = float(params["fragment_cohesion"]) * full
+        self.C = coefficient(self.dim, self.sigma, l0, self.re)
 
     def colour_gradient(self, ctx: StageContext) -> tuple[Any, Any, Any]:
         """grad c of every fluid particle (1/m), the liquid-pair mask and the weight s it used."""
@@ -234,9 +239,44 @@ class ContinuumSurfaceForce(SurfaceForce):
         return dx * (tt * h)[:, None], coef
 
     def acceleration(self, ctx: StageContext) -> Any:
-        if self.form == "stress":
-            return ctx.ops.csf_stress(ctx, self)
-        return ctx.ops.csf_curvature(ctx, self)
+        a = ctx.ops.csf_stress(ctx, self) if self.form == "stress" else ctx.ops.csf_curvature(ctx, self)
+        if self.fragment_count > 0.0:
+            a = a + ctx.ops.fragment_cohesion(ctx, self)
+        return a
+
+    def fragment_cohesion(self, ctx: StageContext) -> Any:
+        """Kondo's pair force (eq. 16-17, without eq. 18's smoothing) on the fragments the surface
+        stress cannot hold.
+
+        The stress needs a band of valid normals, about re_st deep; on a fragment of a few
+        particles the averaged colour gradient cancels, no normal is valid and the stress is nil,
+        so a stretching ligament coasts apart into single particles (in the jets: twice the lone
+        particles of the potential). With m_i the liquid neighbours of i within re_st and M the
+        ``fragment_cohesion`` fraction of a full lattice neighbourhood, w_i = max(0, 1 - m_i/M),
+        and the pair (i, j) carries C w_ij e'(r_ij) with w_ij = max(w_i, w_j): symmetric, so the
+        pair forces stay antisymmetric and the total force zero, also between a fragment and the
+        sheet it leaves. A resolved surface (m_i about half of the full count) has w = 0.
+
+        The pairs with w_ij > 0 are gathered first (one host transfer of their number), so the
+        cost is one pass over the pair distances plus work on the fragments' pairs alone.
+        """
+        bk, xp = ctx.backend, ctx.backend.xp
+        nb = ctx.fluid.start
+        ok = (ctx.j >= nb) & (ctx.r < self.re) & (ctx.r > 0)
+        m = bk.segment_sum(ctx.i, ok.astype(ctx.r.dtype), ctx.n_fluid)
+        w = xp.maximum(1.0 - m / self.fragment_count, 0.0)
+        jl = xp.where(ok, ctx.j - nb, 0)
+        wij = xp.where(ok, xp.maximum(w[ctx.i], w[jl]), 0.0)
+        (k,) = xp.nonzero(wij > 0.0)
+        out = xp.zeros((ctx.n_fluid, ctx.dim), dtype=ctx.x.dtype)
+        if int(k.shape[0]) == 0:
+            return out
+        i, j, r = ctx.i[k], ctx.j[k], ctx.r[k]
+        e = (ctx.x[j] - ctx.x[ctx.fluid][i]) / r[:, None]  # unit vector i -> j
+        mag = wij[k] * potential_derivative(r, self.l0, self.re, xp)
+        # (x_i - x_j)/r = -e, as in SurfaceTension.pair_force
+        scale = self.C / (self.rho * self.l0**self.dim)
+        return out - scale * bk.segment_sum(i, e * mag[:, None], ctx.n_fluid)
 
     def curvature_acceleration(self, ctx: StageContext) -> Any:
         """sigma kappa grad c / rho (``csf_form=curvature``; no fused kernel: pair-sized xp

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from mpscupy.operators import lattice_constants, weight
-from mpscupy.params import Param, non_negative
+from mpscupy.params import Param, closed_fraction, non_negative
 from mpscupy.physics.base import Stage, StageContext
 
 PARAMS = (
@@ -47,6 +47,16 @@ PARAMS = (
         "disk); 'stress': divergence of the surface stress sigma (I - n n) |grad c| (Lafaurie 1994) by "
         "antisymmetric central pairs (no curvature, momentum exact; scheme=capillary)",
         choices=("stress", "curvature"),
+    ),
+    Param(
+        "fragment_cohesion",
+        0.0,
+        float,
+        "csf: Kondo's pair potential (eq. 16-17) also on the fragments too small for the surface "
+        "band: on the pairs of a particle with fewer liquid neighbours within re_st than this "
+        "fraction of a full lattice neighbourhood, weighted by how far below it is (0: off; the "
+        "capillary stress alone holds no fragment of a few particles)",
+        check=closed_fraction,
     ),
     Param(
         "csf_threshold",

@@ -39,16 +39,19 @@ def main() -> None:
     ap.add_argument("--sizes", default="3,5,9")
     ap.add_argument("--speeds", default="0.3,1.0", help="end speeds v [m/s]")
     ap.add_argument("--schemes", default="capillary,paper")
+    ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every run")
     args = ap.parse_args()
+    extra = dict(kv.split("=", 1) for kv in args.set)
     bk = get_backend("numpy")
-    print("| scheme | n | v (m/s) | extent before (l0) | after | ballistic |")
+    sets = "".join(f" {k}={v}" for k, v in extra.items())
+    print(f"| scheme{sets} | n | v (m/s) | extent before (l0) | after | ballistic |")
     print("|---|---:|---:|---:|---:|---:|")
     for scheme in args.schemes.split(","):
         for n in (int(s) for s in args.sizes.split(",")):
             for v in (float(s) for s in args.speeds.split(",")):
                 pos, vel = stretched_line(n, args.l0, v)
                 # a drop scene only for its physics and water's properties; R sets no particle
-                case = make_case("droplet", dim=3, R=4 * args.l0, l0=args.l0, scheme=scheme)
+                case = make_case("droplet", dim=3, R=4 * args.l0, l0=args.l0, scheme=scheme, **extra)
                 sim = Simulation(case, backend=bk, state=ParticleState.from_host(bk, pos, vel))
                 sim.run(t_end=args.t, progress=False)
                 x = sim.state.to_host()["position"][:, 0]
