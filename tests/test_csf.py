@@ -159,32 +159,17 @@ def test_stress_form_pulls_a_lifted_particle_back(backend):
     assert np.abs(f.sum(axis=0)).max() < 1e-12 * p["sigma"]
 
 
-def _stretched_line(n: int, l0: float, v: float) -> tuple[np.ndarray, np.ndarray]:
-    pos = np.zeros((n, 3))
-    pos[:, 0] = (np.arange(n) - (n - 1) / 2.0) * l0
-    vel = np.zeros_like(pos)
-    vel[:, 0] = v * pos[:, 0] / np.abs(pos[:, 0]).max()
-    return pos, vel
-
-
 @pytest.mark.parametrize("cohesion", [0.0, 0.2])
 def test_fragment_cohesion_holds_a_stretching_ligament(backend, cohesion):
     """Five particles in a line, ends moving apart at 0.3 m/s (3D, l0 = 50 um, 0.2 ms): the
     capillary stress alone lets them coast (extent 4 -> 6.4 l0, the ballistic figure); with the
     pair potential on fragments they stay together (4.2 l0 measured; Kondo's potential alone,
     scheme=paper: 3.9)."""
-    from mpscupy import Simulation
-    from mpscupy.state import ParticleState
+    from mpscupy.validation.fragments import coasting_extent, ligament_extent
 
-    l0 = 5e-5
-    pos, vel = _stretched_line(5, l0, 0.3)
-    case = make_case("droplet", dim=3, R=4 * l0, l0=l0, scheme="capillary", fragment_cohesion=cohesion)
-    sim = Simulation(case, backend=backend, state=ParticleState.from_host(backend, pos, vel))
-    sim.run(t_end=2e-4, progress=False)
-    x = sim.state.to_host()["position"][:, 0]
-    extent = float(np.ptp(x)) / l0
+    extent = ligament_extent(backend, 5, 0.3, 2e-4, scheme="capillary", fragment_cohesion=cohesion)
     if cohesion == 0.0:
-        assert extent == pytest.approx(4.0 + 2 * 0.3 * 2e-4 / l0, abs=0.05)
+        assert extent == pytest.approx(coasting_extent(5, 0.3, 2e-4), abs=0.05)
     else:
         assert 3.5 < extent < 4.6
 

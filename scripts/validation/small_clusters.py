@@ -1,9 +1,11 @@
 """What holds a fragment of a few particles together: lines of n particles at spacing l0 whose ends
 move apart at +-v (a linear velocity profile, a stretching ligament), run for ``--t`` seconds
 with each scheme, in 3D at the jets' spacing. The line's final extent against the ballistic one
-(every particle coasting) says how much the surface force pulled it back.
+(every particle coasting) says how much the surface force pulled it back
+(:mod:`mpscupy.validation.fragments`).
 
     python scripts/validation/small_clusters.py            # l0 = 50 um, t = 0.2 ms
+    python scripts/validation/small_clusters.py --schemes capillary --set fragment_cohesion=0.2
 
 The capillary stress (``scheme=capillary``) acts through the colour gradient of a resolved
 surface band; a fragment thinner than the band has none, so it coasts. Kondo's potential
@@ -15,21 +17,8 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from mpscupy.backends import get_backend
-from mpscupy.scenes import make_case
-from mpscupy.simulation import Simulation
-from mpscupy.state import ParticleState
-
-
-def stretched_line(n: int, l0: float, v: float) -> tuple[np.ndarray, np.ndarray]:
-    """n particles on the x axis at spacing l0, centred, with u_x = v x / max|x|."""
-    pos = np.zeros((n, 3))
-    pos[:, 0] = (np.arange(n) - (n - 1) / 2.0) * l0
-    vel = np.zeros_like(pos)
-    vel[:, 0] = v * pos[:, 0] / np.abs(pos[:, 0]).max()
-    return pos, vel
+from mpscupy.validation.fragments import coasting_extent, ligament_extent
 
 
 def main() -> None:
@@ -49,17 +38,9 @@ def main() -> None:
     for scheme in args.schemes.split(","):
         for n in (int(s) for s in args.sizes.split(",")):
             for v in (float(s) for s in args.speeds.split(",")):
-                pos, vel = stretched_line(n, args.l0, v)
-                # a drop scene only for its physics and water's properties; R sets no particle
-                case = make_case("droplet", dim=3, R=4 * args.l0, l0=args.l0, scheme=scheme, **extra)
-                sim = Simulation(case, backend=bk, state=ParticleState.from_host(bk, pos, vel))
-                sim.run(t_end=args.t, progress=False)
-                x = sim.state.to_host()["position"][:, 0]
-                before = np.ptp(pos[:, 0]) / args.l0
-                ballistic = before + 2.0 * v * args.t / args.l0
-                print(
-                    f"| {scheme} | {n} | {v:g} | {before:.1f} | {np.ptp(x) / args.l0:.1f} | {ballistic:.1f} |"
-                )
+                after = ligament_extent(bk, n, v, args.t, args.l0, scheme=scheme, **extra)
+                ballistic = coasting_extent(n, v, args.t, args.l0)
+                print(f"| {scheme} | {n} | {v:g} | {n - 1:.1f} | {after:.1f} | {ballistic:.1f} |")
 
 
 if __name__ == "__main__":
