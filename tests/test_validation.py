@@ -42,3 +42,18 @@ def test_drop_period_is_rayleigh_and_lamb():
     assert n2_period(3, sigma, rho, RADIUS) == pytest.approx(
         2 * math.pi / math.sqrt(8 * sigma / (rho * RADIUS**3)), rel=1e-12
     )
+
+
+def test_dam_break_jitter_moves_the_start_and_is_recorded():
+    """measure(jitter=...) starts from positions moved by round-off-sized noise: the run differs
+    from the unjittered one (the splash amplifies it) yet stays a dam break, and the summary
+    records the jitter and the seed; the same seed gives the same run."""
+    from mpscupy.validation.dam_break import measure
+
+    plain = measure(resolution=8, every=2)
+    a = measure(resolution=8, every=2, jitter=1e-3, seed=1)
+    b = measure(resolution=8, every=2, jitter=1e-3, seed=1)
+    assert (a["jitter"], a["seed"], plain["jitter"]) == (1e-3, 1, 0.0)
+    assert a["series_Z"] == b["series_Z"]
+    assert a["series_Z"] != plain["series_Z"]
+    assert abs(a["front_rms_rel_vs_pysph"] - plain["front_rms_rel_vs_pysph"]) < 0.1

@@ -15,8 +15,10 @@ from importlib import resources
 
 import numpy as np
 
+from mpscupy.backends import get_backend
 from mpscupy.scenes import make_case
 from mpscupy.simulation import Simulation
+from mpscupy.state import ParticleState
 
 
 def reference(name: str) -> np.ndarray:
@@ -33,6 +35,8 @@ def measure(
     solver: str = "pcg-jacobi",
     every: int = 5,
     extra: dict[str, str] | None = None,
+    jitter: float = 0.0,
+    seed: int = 0,
 ) -> dict:
     """Run the dam break (a = 0.146 m, l0 = a/resolution) to T = 3.75 and return the summary.
 
@@ -48,12 +52,25 @@ def measure(
     closest (RMS) to the experiment's, a measure of the gate's opening time that the instant
     release of the model lacks (reported, never applied to the other errors). The probe is read
     every ``every`` steps. The time series are returned too (``series_*``).
+
+    ``jitter`` > 0 moves the fluid's initial positions by a normal deviate of that standard
+    deviation (in l0, generator seed ``seed``): runs that differ by far less than any physics
+    does, whose spread is the round-off scatter of each metric (the splash after the collapse
+    amplifies differences of 1e-6 l0).
     """
     a = 0.146
     extra = dict(extra or {})
     case = make_case("dam-break", dim=dim, l0=a / resolution, a=a, **extra)
     g = case.params["g"]
-    sim = Simulation(case, backend=backend, solver=solver, timing=False)
+    bk = get_backend(backend)
+    state = None
+    if jitter > 0.0:
+        init = case.build()
+        pos = init.position.copy()
+        f = init.kind == 0
+        pos[f] += jitter * case.params["l0"] * np.random.default_rng(seed).standard_normal(pos[f].shape)
+        state = ParticleState.from_host(bk, pos, init.velocity, init.kind)
+    sim = Simulation(case, backend=bk, solver=solver, timing=False, state=state)
     rows = []
 
     def probe(s: Simulation) -> None:
@@ -101,6 +118,8 @@ def measure(
         solver=solver,
         dim=dim,
         resolution=resolution,
+        jitter=jitter,
+        seed=seed,
         n_particles=sim.state.n,
         steps=sim.step_count,
         wall_seconds=wall,

@@ -28,9 +28,13 @@ def main() -> None:
     ap.add_argument("--every", type=int, default=5, help="probe every N steps")
     ap.add_argument("--set", action="append", default=[], help="extra KEY=VALUE parameters")
     ap.add_argument("--out", default="scripts/validation/results")
+    ap.add_argument("--jitter", type=float, default=0.0, help="move the fluid's start by N(0, X l0)")
+    ap.add_argument("--seed", type=int, default=0, help="the jitter's generator seed")
     args = ap.parse_args()
     extra = dict(s.split("=", 1) for s in args.set)
-    full = measure(args.resolution, args.dim, args.backend, args.solver, args.every, extra)
+    full = measure(
+        args.resolution, args.dim, args.backend, args.solver, args.every, extra, args.jitter, args.seed
+    )
     summary = {k: v for k, v in full.items() if not k.startswith("series_")}
     T, Z = np.array(full["series_T"]), np.array(full["series_Z"])
     tau, Hh = np.array(full["series_tau"]), np.array(full["series_H"])
@@ -42,6 +46,8 @@ def main() -> None:
     tag = f"dam_break_{args.dim}d_a{args.resolution}_{summary['backend']}_{summary['scheme']}" + "".join(
         f"_{k}-{v}" for k, v in extra.items() if k != "scheme"
     )
+    if args.jitter > 0:
+        tag += f"_jitter-{args.jitter:g}_seed-{args.seed}"
     (out / f"{tag}.json").write_text(json.dumps(summary, indent=1))
     print(json.dumps({k: v for k, v in summary.items() if not isinstance(v, list)}, indent=1))
     try:

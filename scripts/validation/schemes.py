@@ -286,6 +286,8 @@ def main() -> None:
         if path.name == "schemes.json":
             continue
         d = json.loads(path.read_text())
+        if d.get("jitter", 0.0) > 0.0:
+            continue  # a member of a round-off ensemble (validation_schemes.md), not a scheme's row
         earlier = EARLIER_CAPILLARY.get(path.name)
         if earlier is not None:
             d = {**d, "scheme": "capillary", "params": {}}
