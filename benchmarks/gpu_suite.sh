@@ -195,7 +195,7 @@ stage_spray() {
         sets=""
         for kv in $v; do sets="$sets --set $kv"; done
         # shellcheck disable=SC2086
-        needs_cupy "$PY" -m mpscupy run impinging-jets --backend cupy --set preset=paper $sets \
+        "$PY" -m mpscupy run impinging-jets --backend cupy --set preset=paper $sets \
             --t-end 3.2e-3 --snapshot-every 4e-4 --out "$OUT/spray/$label" --overwrite --progress-every 60 &&
             "$PY" -m mpscupy analyze "$OUT/spray/$label" --from 1.6e-3 || rc=$?
     done

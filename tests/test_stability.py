@@ -54,7 +54,8 @@ def test_energy_bound_is_the_columns_potential_energy():
     pe = p["rho"] * p["l0"] ** 2 * abs(p["g"]) * init.position[f, 1].sum()
     # the lattice's rows reach from l0 to 2a, so its centre is l0 / 2 above the column's
     assert case.scene.energy_bound(p) * (1 + p["l0"] / (2 * p["a"])) == pytest.approx(pe, rel=1e-9)
-    assert make_case("dam-break", g=0.0).scene.energy_bound(make_case("dam-break", g=0.0).params) is None
+    still = make_case("dam-break", g=0.0)
+    assert still.scene.energy_bound(still.params) is None
 
 
 def test_motion_beyond_the_energy_the_column_holds_is_caught(backend):

@@ -85,7 +85,7 @@ import numpy as np
 
 from mpscupy.operators import lattice_distances, lattice_offsets
 from mpscupy.physics.base import StageContext
-from mpscupy.physics.surface_tension import SurfaceForce, coefficient, potential_derivative
+from mpscupy.physics.surface_tension import SurfaceForce, potential_derivative
 
 
 def smooth_weight(r: Any, re: float, xp: Any = np) -> Any:
@@ -169,15 +169,14 @@ class ContinuumSurfaceForce(SurfaceForce):
         self.D = divergence_normalisation(self.dim, self.re / l0) / l0**2
         self.B = tension_normalisation(self.dim, self.re / l0, self.threshold * l0)
         #: fragment cohesion: the liquid-neighbour count below which a particle's pairs get
-        #: Kondo's potential (0: off), and the potential's coefficient C (eq. 15)
+        #: Kondo's potential (0: off)
         full = int((lattice_distances(self.dim, self.re / l0) < self.re / l0).sum())
         self.fragment_count = float(params["fragment_cohesion"]) * full
-        self.C = coefficient(self.dim, self.sigma, l0, self.re)
 
     def colour_gradient(self, ctx: StageContext) -> tuple[Any, Any, Any]:
         """grad c of every fluid particle (1/m), the liquid-pair mask and the weight s it used."""
         xp = ctx.backend.xp
-        ok = (ctx.j >= ctx.fluid.start) & (ctx.r < self.re) & (ctx.r > 0)
+        ok = self.liquid_pairs(ctx)
         s = xp.where(ok, smooth_weight(ctx.r, self.re, xp), 0.0)
         rs = xp.where(ok, ctx.r, 1.0)
         g = self.A * ctx.backend.segment_sum(ctx.i, ctx.dx * (s / rs)[:, None], ctx.n_fluid)
@@ -262,7 +261,7 @@ class ContinuumSurfaceForce(SurfaceForce):
         """
         bk, xp = ctx.backend, ctx.backend.xp
         nb = ctx.fluid.start
-        ok = (ctx.j >= nb) & (ctx.r < self.re) & (ctx.r > 0)
+        ok = self.liquid_pairs(ctx)
         m = bk.segment_sum(ctx.i, ok.astype(ctx.r.dtype), ctx.n_fluid)
         w = xp.maximum(1.0 - m / self.fragment_count, 0.0)
         jl = xp.where(ok, ctx.j - nb, 0)
@@ -275,8 +274,7 @@ class ContinuumSurfaceForce(SurfaceForce):
         e = (ctx.x[j] - ctx.x[ctx.fluid][i]) / r[:, None]  # unit vector i -> j
         mag = wij[k] * potential_derivative(r, self.l0, self.re, xp)
         # (x_i - x_j)/r = -e, as in SurfaceTension.pair_force
-        scale = self.C / (self.rho * self.l0**self.dim)
-        return out - scale * bk.segment_sum(i, e * mag[:, None], ctx.n_fluid)
+        return out - self.potential_scale * bk.segment_sum(i, e * mag[:, None], ctx.n_fluid)
 
     def curvature_acceleration(self, ctx: StageContext) -> Any:
         """sigma kappa grad c / rho (``csf_form=curvature``; no fused kernel: pair-sized xp

@@ -124,6 +124,18 @@ class SurfaceForce(Stage):
         self.dim = int(params["dim"])
         self.re = float(params["re_st"]) * self.l0
         self.rho = float(params["rho"])
+        #: Kondo's potential coefficient C (eq. 15): the potential's force, and the CSF's on
+        #: fragments (``fragment_cohesion``)
+        self.C = coefficient(self.dim, self.sigma, self.l0, self.re)
+
+    @property
+    def potential_scale(self) -> float:
+        """C / (rho l0^d): eq. 16-17's pair force as an acceleration."""
+        return self.C / (self.rho * self.l0**self.dim)
+
+    def liquid_pairs(self, ctx: StageContext) -> Any:
+        """The pairs of two fluid particles closer than re_st (walls take no part: no wetting)."""
+        return (ctx.j >= ctx.fluid.start) & (ctx.r < self.re) & (ctx.r > 0)
 
 
 class SurfaceTension(SurfaceForce):
@@ -132,7 +144,6 @@ class SurfaceTension(SurfaceForce):
     def __init__(self, params: dict) -> None:
         super().__init__(params)
         l0 = self.l0
-        self.C = coefficient(self.dim, self.sigma, l0, self.re)
         self.c_smooth = float(params["c_smooth"])
         self.re_smooth = float(params["re_n"]) * l0
         self.n0_smooth, _ = lattice_constants(self.dim, self.re_smooth, l0)
@@ -144,10 +155,8 @@ class SurfaceTension(SurfaceForce):
         """Eq. 16-17 with the smoothing of eq. 18, as array expressions over the pairs (the
         reference of the fused kernels)."""
         bk, xp = ctx.backend, ctx.backend.xp
-        nb = ctx.fluid.start
-        scale = self.C / (self.rho * self.l0**self.dim)
-        # liquid-liquid pairs only: walls take no part (no wetting model)
-        ok = (ctx.j >= nb) & (ctx.r < self.re) & (ctx.r > 0)
+        scale = self.potential_scale
+        ok = self.liquid_pairs(ctx)
         rs = xp.where(ok, ctx.r, 1.0)
         e = ctx.dx / rs[:, None]  # unit vector i -> j
         mag = xp.where(ok, potential_derivative(ctx.r, self.l0, self.re, xp), 0.0)

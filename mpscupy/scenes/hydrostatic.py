@@ -78,6 +78,9 @@ class Hydrostatic(Scene):
     def speed_bound(self, p: dict[str, Any]) -> float | None:
         return 10.0 * math.sqrt(2.0 * abs(p["g"]) * p["H"]) if p["g"] else None
 
+    def t_end(self, p: dict[str, Any]) -> float:
+        return 1.0
+
     def energy_bound(self, p: dict[str, Any]) -> float | None:
         # the column's potential energy above the floor, rho g w H^2 / 2 (times the depth w in
         # 3D): still water at rest has none to spend, so motion of this size is a broken step
