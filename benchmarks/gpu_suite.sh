@@ -9,6 +9,9 @@
 #   cuda_source the fused kernels' CUDA source compiles (NVRTC/nvcc) -> OUTDIR/cuda_source.log
 #   steps       ms per step by stage, cupy x pcg-jacobi/cg, the jets at the paper's resolution
 #               (547,552 particles) and a smaller column (182,448)  -> OUTDIR/step_time.csv, backends.csv
+#   surface     the 547k jets, cupy x pcg-jacobi: scheme=paper (Kondo's potential), the capillary
+#               stress alone (scheme=capillary fragment_cohesion=0), scheme=capillary
+#                                                                  -> OUTDIR/surface/step_time.csv
 #   reorder     the 547k jets (scheme=paper), cupy x pcg-jacobi: particles sorted by cell in
 #               memory or not (reorder_every=0), with stored PPE values or ppe_values=free
 #                                                                  -> OUTDIR/reorder/step_time.csv
@@ -21,7 +24,8 @@
 #   memory      GPU memory of the search at 2,000,000 particles    -> OUTDIR/memory_neighbors.json
 #   stability   the stiff and extreme cases on cupy                -> OUTDIR/stability.json
 #   spray       the jets at d/l0 = 20, 60 deg / 12.75 m/s, to 3.2 ms with each surface-tension
-#               treatment (scheme=capillary, scheme=paper, capillary with fragment_cohesion=0.2),
+#               treatment (scheme=capillary, scheme=paper, capillary with fragment_cohesion=0;
+#               SPRAY_RUNS: other runs, one line of KEY=VALUE ... each),
 #               analysed over 1.6-3.2 ms: breakup length, angles, SMD, the share of particles
 #               flying alone (about 2 min a run on an H100)     -> OUTDIR/spray/spray.csv, runs
 #   extra_N     each line of $EXTRA, run by bash in the repository root (for validation runs):
@@ -44,7 +48,7 @@ cd "$(dirname "$0")/.." || exit 2
 ROOT="$PWD"
 PY="${PYTHON:-python}"
 export PYTHONPATH="$ROOT${PYTHONPATH:+:$PYTHONPATH}"
-STAGES="${STAGES:-env tests cuda_source steps reorder solve backends neighbors profile memory stability spray}"
+STAGES="${STAGES:-env tests cuda_source steps surface reorder solve backends neighbors profile memory stability spray}"
 : > "$OUT/stages.txt"
 FAILED=0
 HAVE_CUPY=0
@@ -151,6 +155,13 @@ jets_variants() {
     return "$rc"
 }
 
+stage_surface() {
+    # the surface-tension treatments' cost at 547k: the paper's potential, the capillary stress
+    # alone, the capillary scheme (the stress with the cohesion of fragments)
+    jets_variants "$OUT/surface" "pcg-jacobi:" "pcg-jacobi:scheme=capillary,fragment_cohesion=0" \
+        "pcg-jacobi:scheme=capillary"
+}
+
 stage_reorder() {
     # sorted by cell (the default, every 10 steps) or not, with stored or matrix-free PPE values
     jets_variants "$OUT/reorder" "pcg-jacobi:reorder_every=0" "pcg-jacobi:" "pcg-jacobi:ppe_values=free" \
@@ -189,7 +200,14 @@ stage_spray() {
     local rc=0 v label sets kv
     needs_cupy true || return 3
     mkdir -p "$OUT/spray"
-    for v in "scheme=capillary" "scheme=paper" "scheme=capillary fragment_cohesion=0.2"; do
+    local variants=()
+    # one run per line of SPRAY_RUNS (default: the capillary scheme, the paper's, the capillary
+    # stress without the cohesion of fragments)
+    mapfile -t variants <<< "${SPRAY_RUNS:-scheme=capillary
+scheme=paper
+scheme=capillary fragment_cohesion=0}"
+    for v in "${variants[@]}"; do
+        [ -n "$v" ] || continue
         label="${v// /_}"
         label="${label//=/-}"
         sets=""

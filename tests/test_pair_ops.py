@@ -103,6 +103,43 @@ def test_csf_stress(ops, cuda, dim):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
+def test_fragment_cohesion(ops, cuda, dim):
+    """The two row walks of the fragment-cohesion kernel against physics/csf.py's gathered pairs,
+    on a drop with a lone ligament beside it (its pairs weighted) and one near its surface (pairs
+    between a weighted fragment and the unweighted drop)."""
+    bk = cuda
+    fused, ref = ops
+    l0 = 1e-4
+    n_side = 10 if dim == 2 else 6
+    x, u = blob(dim, n_side, seed=50 + dim, l0=l0)
+    rng = np.random.default_rng(dim)
+    far = np.zeros((3, dim))
+    far[:, 0] = (n_side + 6 + np.arange(3) * 1.1) * l0  # beyond every drop particle's reach
+    near = np.zeros((2, dim))
+    near[:, 0] = (n_side - 1 + 2.6) * l0  # 2.6 l0 off the drop's fluid face: it sees a few of it
+    near[:, 1] = np.array([2.0, 3.0]) * l0
+    frag = np.concatenate([far, near]) + rng.uniform(-0.1, 0.1, (5, dim)) * l0
+    x, u = np.concatenate([x, frag]), np.concatenate([u, rng.normal(size=(5, dim))])
+    p = make_case("droplet", dim=dim, l0=l0, scheme="capillary", fragment_cohesion=0.2).params
+    stage = ContinuumSurfaceForce(p)
+    got = fused.fragment_cohesion(explicit_context(bk, fused, x, u, stage.re * 1.1, l0), stage)
+    want = ref.fragment_cohesion(explicit_context(bk, ref, x, u, stage.re * 1.1, l0), stage)
+    w = bk.to_host(want)
+    n = len(x) - NB
+    assert np.abs(w[n - 5 : n - 2]).max() > 0  # the lone ligament is pulled together
+    assert np.abs(w[: n - 5]).max() > 0  # the drop feels the fragment near its face
+    assert np.abs(w[: n - 5]).sum(axis=1).astype(bool).sum() < n - 5  # and most of it nothing
+    close(got, want, bk)
+    # the whole surface force, stress and cohesion, through the fused dispatch
+    close(
+        stage.acceleration(explicit_context(bk, fused, x, u, stage.re * 1.1, l0)),
+        stage.acceleration(explicit_context(bk, ref, x, u, stage.re * 1.1, l0)),
+        bk,
+    )
+    assert fused.fused_for("fragment_cohesion")
+
+
+@pytest.mark.parametrize("dim", [2, 3])
 def test_collision(ops, cuda, dim):
     """The collision model at r* = r^n + dt u*: the kernel over the rows at r^n, the reference
     over the pairs within reach + skin; many approaching close pairs, fluid and wall partners."""

@@ -149,6 +149,16 @@ class CudaKernels:
         self._rows("mps_csf_stress", nf, (x, g, w, *rows, _F64(coef), out))
         return out
 
+    def fragment_cohesion(self, x, indptr, J, R, nb, nf, dim, re, l0, M, scale):  # noqa: ANN001, ANN201
+        """Kondo's pair force weighted by max(w_i, w_j), w = max(0, 1 - m/M) with m the liquid
+        neighbours within re (physics/csf.py ``fragment_cohesion``), in two row walks."""
+        if not nf:
+            return self.xp.zeros((nf, dim), dtype=_F64)
+        x, indptr, J, R = self._c(x, _F64), self._c(indptr, _I64), self._c(J, _I32), self._c(R, _F64)
+        w = self.xp.empty(nf, dtype=_F64)
+        self._rows("mps_fragment_weight", nf, (indptr, J, R, _I32(nb), _I64(nf), _F64(re), _F64(M), w))
+        return self._pair_rows("mps_fragment_cohesion", (x, w), (indptr, J, R), nb, nf, dim, re, l0, -scale)
+
     def ppe_build(self, x, indptr, J, row0, m, dim, surface, rhs, re, rmin, c, alpha, f32=False, values=True,
                   ghost=None):  # noqa: ANN001, ANN201  # fmt: skip
         """The PPE rows (eq. 8) with source ``rhs`` in two passes: count, scan, fill; ``f32``:

@@ -20,6 +20,7 @@ FUSED = frozenset(
         "viscosity",
         "surface_tension",
         "csf_stress",
+        "fragment_cohesion",
         "collision",
         "density",
         "divergence",
@@ -55,8 +56,9 @@ class FusedOps:
         from mpscupy.operators import R_MIN
 
         k, p, nb = self.k, ctx.pairs, ctx.fluid.start
-        scale = stage.C / (stage.rho * stage.l0**stage.dim)
-        f = k.st_raw(ctx.x, p.indptr, p.j, p.r, nb, ctx.n_fluid, ctx.dim, stage.re, stage.l0, scale)
+        f = k.st_raw(
+            ctx.x, p.indptr, p.j, p.r, nb, ctx.n_fluid, ctx.dim, stage.re, stage.l0, stage.potential_scale
+        )
         if stage.c_smooth == 0.0:
             return f
         coef = stage.c_smooth * stage.dim / stage.n0_smooth
@@ -70,6 +72,22 @@ class FusedOps:
         coef = stage.D * stage.B * stage.sigma / stage.rho
         return self.k.csf_stress(
             ctx.x, p.indptr, p.j, p.r, nb, ctx.n_fluid, ctx.dim, stage.re, stage.A, stage.threshold, coef
+        )
+
+    def fragment_cohesion(self, ctx: Any, stage: Any) -> Any:
+        p, nb = ctx.pairs, ctx.fluid.start
+        return self.k.fragment_cohesion(
+            ctx.x,
+            p.indptr,
+            p.j,
+            p.r,
+            nb,
+            ctx.n_fluid,
+            ctx.dim,
+            stage.re,
+            stage.l0,
+            stage.fragment_count,
+            stage.potential_scale,
         )
 
     # -- collision at r* (the rows at r^n within reach + skin, or whole) ----------------------------

@@ -116,8 +116,9 @@ class Ops:
         return stage.stress_acceleration(ctx)
 
     def fragment_cohesion(self, ctx: Any, stage: Any) -> Any:
-        """The pair potential on the fragments below the CSF band (physics/csf.py; reference
-        only: gathered array expressions on the fragments' pairs)."""
+        """The pair potential on the fragments below the CSF band (physics/csf.py)."""
+        if self.fused_for("fragment_cohesion"):
+            return self.fused.fragment_cohesion(ctx, stage)
         return stage.fragment_cohesion(ctx)
 
     def csf_curvature(self, ctx: Any, stage: Any) -> Any:
