@@ -288,6 +288,7 @@ SCHEME_PARAMS = (
     "surface_tension_model",
     "csf_form",
     "c_smooth",
+    "fragment_cohesion",
 )
 
 SCHEMES: dict[str, dict[str, Any]] = {
@@ -304,6 +305,7 @@ SCHEMES: dict[str, dict[str, Any]] = {
         "surface_tension_model": "potential",
         "csf_form": "curvature",
         "c_smooth": 1.0,
+        "fragment_cohesion": 0.0,
     },
     # free-surface water under gravity (hydrostatic, dam break; docs/results/validation_schemes.md):
     # the velocity-divergence source of Tanaka & Masunaga (2010) with a small density term, which
@@ -321,6 +323,7 @@ SCHEMES: dict[str, dict[str, Any]] = {
         "surface_tension_model": "csf",
         "csf_form": "stress",
         "c_smooth": 1.0,
+        "fragment_cohesion": 0.0,
     },
     # surface-tension-dominated liquid (drops, the jets' sheet and droplets): the capillary stress
     # (Lafaurie et al. 1994) needs no cohesive bulk pressure, so the drop is a liquid, not the
@@ -328,7 +331,9 @@ SCHEMES: dict[str, dict[str, Any]] = {
     # from drifting and heating, and the surface particles carry pressure (p = 0 at their missing
     # neighbours: the capillary jump sits across the surface band, not outside it). The density
     # source of eq. 8 holds the particle spacing; the mixed source and the corrected gradient,
-    # which break the sym gradient's antisymmetry, heat the drop (measured)
+    # which break the sym gradient's antisymmetry, heat the drop (measured). The stress needs a
+    # band of valid normals, so fragments thinner than it get Kondo's pair force instead
+    # (fragment_cohesion): without it the jets' ligaments coast apart into single particles
     "capillary": {
         "ppe_source": "density",
         "source_gamma": 0.01,
@@ -339,6 +344,7 @@ SCHEMES: dict[str, dict[str, Any]] = {
         "surface_tension_model": "csf",
         "csf_form": "stress",
         "c_smooth": 1.0,
+        "fragment_cohesion": 0.2,
     },
 }
 

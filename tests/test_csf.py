@@ -159,7 +159,7 @@ def test_stress_form_pulls_a_lifted_particle_back(backend):
     assert np.abs(f.sum(axis=0)).max() < 1e-12 * p["sigma"]
 
 
-@pytest.mark.parametrize("cohesion", [0.0, 0.2])
+@pytest.mark.parametrize("cohesion", [0.0, 0.2, None])
 def test_fragment_cohesion_holds_a_stretching_ligament(backend, cohesion):
     """Five particles in a line, ends moving apart at 0.3 m/s (3D, l0 = 50 um, 0.2 ms): the
     capillary stress alone lets them coast (extent 4 -> 6.4 l0, the ballistic figure); with the
@@ -167,7 +167,9 @@ def test_fragment_cohesion_holds_a_stretching_ligament(backend, cohesion):
     scheme=paper: 3.9)."""
     from mpscupy.validation.fragments import coasting_extent, ligament_extent
 
-    extent = ligament_extent(backend, 5, 0.3, 2e-4, scheme="capillary", fragment_cohesion=cohesion)
+    # None: the capillary scheme's own value
+    extra = {} if cohesion is None else {"fragment_cohesion": cohesion}
+    extent = ligament_extent(backend, 5, 0.3, 2e-4, scheme="capillary", **extra)
     if cohesion == 0.0:
         assert extent == pytest.approx(coasting_extent(5, 0.3, 2e-4), abs=0.05)
     else:

@@ -52,6 +52,9 @@ def test_each_scene_runs_its_validated_scheme_by_default():
     # the stress form's capillary step follows the scheme, and the paper's potential keeps its own
     assert p["capillary_safety"] == 0.25
     assert make_case("droplet", scheme="paper").params["capillary_safety"] == 0.5
+    # fragments below the stress's band get Kondo's pair force in the capillary scheme alone
+    assert make_case("impinging-jets").params["fragment_cohesion"] == 0.2
+    assert make_case("impinging-jets", scheme="paper").params["fragment_cohesion"] == 0.0
 
 
 @pytest.mark.parametrize("scheme", sorted(SCHEMES))

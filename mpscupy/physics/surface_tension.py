@@ -55,7 +55,7 @@ PARAMS = (
         "csf: Kondo's pair potential (eq. 16-17) also on the fragments too small for the surface "
         "band: on the pairs of a particle with fewer liquid neighbours within re_st than this "
         "fraction of a full lattice neighbourhood, weighted by how far below it is (0: off; the "
-        "capillary stress alone holds no fragment of a few particles)",
+        "capillary stress alone holds no fragment of a few particles; scheme=capillary: 0.2)",
         check=closed_fraction,
     ),
     Param(

@@ -5,12 +5,13 @@ with each scheme, in 3D at the jets' spacing. The line's final extent against th
 (:mod:`mpscupy.validation.fragments`).
 
     python scripts/validation/small_clusters.py            # l0 = 50 um, t = 0.2 ms
-    python scripts/validation/small_clusters.py --schemes capillary --set fragment_cohesion=0.2
+    python scripts/validation/small_clusters.py --schemes capillary --set fragment_cohesion=0
 
-The capillary stress (``scheme=capillary``) acts through the colour gradient of a resolved
-surface band; a fragment thinner than the band has none, so it coasts. Kondo's potential
-(``scheme=paper``) is a pair force and holds it, up to a separation speed of about
-sqrt(sigma / (rho l0)).
+The capillary stress alone (``scheme=capillary`` with ``fragment_cohesion=0``) acts through the
+colour gradient of a resolved surface band; a fragment thinner than the band has none, so it
+coasts. Kondo's potential (``scheme=paper``) is a pair force and holds it, up to a separation
+speed of about sqrt(sigma / (rho l0)); the capillary scheme puts that pair force on the
+fragments (``fragment_cohesion=0.2``).
 """
 
 from __future__ import annotations
