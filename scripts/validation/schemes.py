@@ -29,10 +29,6 @@ EARLIER_CAPILLARY = {
         "Intel Xeon @ 2.60GHz",
     ),
     "droplet_3d_R13_numpy_circle_surface_tension_model-csf_csf_form-stress.json": ("2026-12-17", "CPU"),
-    "droplet_3d_R13_numpy_ellipse_surface_tension_model-csf_csf_form-stress_capillary_safety-0.25.json": (
-        "2026-12-17",
-        "CPU",
-    ),
 }
 
 
