@@ -23,7 +23,6 @@ TOL = 0.05  # every criterion: within 5% of the reference
 #: drop scene's then defaults, sym gradient and ghost surface with the density source, plus the
 #: stress CSF at the capillary step 0.25): file -> (date, CPU) (docs/results/validation.md)
 EARLIER_CAPILLARY = {
-    "droplet_2d_R40_numpy_circle_surface_tension_model-csf_csf_form-stress.json": ("2026-12-17", "CPU"),
     "droplet_3d_R10_numpy_circle_surface_tension_model-csf_csf_form-stress_capillary_safety-0.25.json": (
         "2026-12-14",
         "Intel Xeon @ 2.60GHz",
