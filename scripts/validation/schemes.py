@@ -66,7 +66,7 @@ def _row(
 
 
 def hydrostatic_rows(d: dict) -> list[dict]:
-    case = f"hydrostatic {d['dim']}D, {d['layers']} layers, {d['width_l0']} l0 wide"
+    case = f"hydrostatic {d['dim']}D, {d['layers']} layers, {d['width_l0']} l0 wide, {d['t_end']:g} s"
     cmd = _cmd(
         "hydrostatic.py",
         f"--dim {d['dim']} --layers {d['layers']} --width {d['width_l0']} --t-end {d['t_end']:g}",
