@@ -218,6 +218,7 @@ def test_mixed_source_and_corrected_hold_still_water(backend):
     ratio = acc[layers] / cnt[layers] / (rho * g * 0.01 * (15 - layers))
     np.testing.assert_allclose(ratio, 1.0, atol=0.05)
     assert np.mean(ke[len(ke) // 2 :]) < 0.1
+    assert max(ke[len(ke) // 2 :]) < 0.2  # no single step near eq. 8's 0.45
 
 
 def test_state_to_host_returns_copies(backend):
