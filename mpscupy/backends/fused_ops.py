@@ -52,54 +52,32 @@ class FusedOps:
         nb = ctx.fluid.start
         return self.k.viscosity(ctx.u, p.indptr, p.j, p.r, nb, ctx.n_fluid, ctx.dim, re, R_MIN * ctx.l0, coef)
 
+    @staticmethod
+    def _fluid_rows(ctx: Any, re: float) -> tuple:
+        """The arguments with which every surface-force kernel starts: the positions, the fluid
+        rows of the whole CSR (offset by the boundary particles), the dimension and the radius."""
+        p = ctx.pairs
+        return (ctx.x, p.indptr, p.j, p.r, ctx.fluid.start, ctx.n_fluid, ctx.dim, re)
+
     def surface_tension(self, ctx: Any, stage: Any) -> Any:
         from mpscupy.operators import R_MIN
 
-        k, p, nb = self.k, ctx.pairs, ctx.fluid.start
-        f = k.st_raw(
-            ctx.x, p.indptr, p.j, p.r, nb, ctx.n_fluid, ctx.dim, stage.re, stage.l0, stage.potential_scale
-        )
+        k = self.k
+        f = k.st_raw(*self._fluid_rows(ctx, stage.re), stage.l0, stage.potential_scale)
         if stage.c_smooth == 0.0:
             return f
         coef = stage.c_smooth * stage.dim / stage.n0_smooth
         rmin = R_MIN * stage.l0
-        return k.st_smooth(
-            f, ctx.x, p.indptr, p.j, p.r, nb, ctx.n_fluid, ctx.dim, stage.re, stage.re_smooth, rmin, coef
-        )
+        return k.st_smooth(f, *self._fluid_rows(ctx, stage.re), stage.re_smooth, rmin, coef)
 
     def csf_stress(self, ctx: Any, stage: Any) -> Any:
-        p, nb = ctx.pairs, ctx.fluid.start
         coef = stage.D * stage.B * stage.sigma / stage.rho
-        return self.k.csf_stress(
-            ctx.x,
-            p.indptr,
-            p.j,
-            p.r,
-            nb,
-            ctx.n_fluid,
-            ctx.dim,
-            stage.re,
-            stage.A,
-            stage.threshold,
-            coef,
-            stage.depth_correction,
-        )
+        rows = self._fluid_rows(ctx, stage.re)
+        return self.k.csf_stress(*rows, stage.A, stage.threshold, coef, stage.depth_correction)
 
     def fragment_cohesion(self, ctx: Any, stage: Any) -> Any:
-        p, nb = ctx.pairs, ctx.fluid.start
-        return self.k.fragment_cohesion(
-            ctx.x,
-            p.indptr,
-            p.j,
-            p.r,
-            nb,
-            ctx.n_fluid,
-            ctx.dim,
-            stage.re,
-            stage.l0,
-            stage.fragment_count,
-            stage.potential_scale,
-        )
+        rows = self._fluid_rows(ctx, stage.re)
+        return self.k.fragment_cohesion(*rows, stage.l0, stage.fragment_count, stage.potential_scale)
 
     # -- collision at r* (the rows at r^n within reach + skin, or whole) ----------------------------
     def collision(self, ctx: Any, x_star: Any, u_star: Any, stage: Any, skin: float) -> Any:
