@@ -331,14 +331,17 @@ SCHEMES: dict[str, dict[str, Any]] = {
     # (Lafaurie et al. 1994) needs no cohesive bulk pressure, so the drop is a liquid, not the
     # potential's elastic crystal; the momentum-conserving gradient (p_i + p_j) keeps a free drop
     # from drifting and heating, and the surface particles carry pressure (p = 0 at their missing
-    # neighbours: the capillary jump sits across the surface band, not outside it). The density
-    # source of eq. 8 holds the particle spacing; the mixed source and the corrected gradient,
-    # which break the sym gradient's antisymmetry, heat the drop (measured). The stress needs a
-    # band of valid normals, so fragments thinner than it get Kondo's pair force instead
-    # (fragment_cohesion): without it the jets' ligaments coast apart into single particles
+    # neighbours: the capillary jump sits across the surface band, not outside it). The PPE
+    # source is Tanaka & Masunaga's velocity divergence with a density term of weight 0.1: eq. 8's
+    # density source, whose gain on the number density's noise grows as (R/l0)^3 at the capillary
+    # step, rings the 3D drop 5.5% fast at R/l0 = 10 and runs the drop at 40 65 times hotter
+    # (measured); the corrected gradient, which breaks the sym gradient's antisymmetry, heats the
+    # drop (measured). The stress needs a band of valid normals, so fragments thinner than it get
+    # Kondo's pair force instead (fragment_cohesion): without it the jets' ligaments coast apart
+    # into single particles
     "capillary": {
-        "ppe_source": "density",
-        "source_gamma": 0.01,
+        "ppe_source": "mixed",
+        "source_gamma": 0.1,
         "gradient_correction": False,
         "pressure_gradient": "sym",
         "free_surface_pressure": "ghost",

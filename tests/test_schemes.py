@@ -35,7 +35,7 @@ def test_paper_scheme_is_koshizuka_oka_with_the_kondo_potential():
 
 def test_each_scene_runs_its_validated_scheme_by_default():
     # still water and the dam break: mixed source and corrected gradient; drops and jets: the
-    # capillary stress, the sym gradient and the ghost free surface
+    # capillary stress, the sym gradient, the ghost free surface and the mixed source
     expect = {"hydrostatic": "validated", "dam-break": "validated", "droplet": "capillary"}
     expect["impinging-jets"] = "capillary"
     for name, scene in SCENES.items():
@@ -49,6 +49,9 @@ def test_each_scene_runs_its_validated_scheme_by_default():
     assert p["free_surface_pressure"] == "dirichlet"
     p = make_case("droplet").params
     assert (p["surface_tension_model"], p["csf_form"], p["pressure_gradient"]) == ("csf", "stress", "sym")
+    # the drops' source: the velocity divergence with a density term of weight 0.1 (eq. 8's rings
+    # the 3D drop 5.5% fast)
+    assert (p["ppe_source"], p["source_gamma"]) == ("mixed", 0.1)
     # the stress form's capillary step follows the scheme, and the paper's potential keeps its own
     assert p["capillary_safety"] == 0.25
     assert make_case("droplet", scheme="paper").params["capillary_safety"] == 0.5
@@ -117,11 +120,12 @@ def test_still_water_holds_rho_g_depth_with_the_default_scheme_and_heats_with_th
 @pytest.mark.slow
 def test_drop_default_scheme_holds_laplace_and_rayleigh_the_papers_does_not():
     """2D drop, R/l0 = 10, 2.5 periods: with the drops' default scheme (capillary stress, sym
-    gradient, ghost surface) the resting drop holds sigma/R_e (measured 1.034; the surface band is
-    3 of the 10 spacings, and the figure moves by 1% with round-off) and the n = 2 period is
-    Rayleigh's within 5% (the fit of D 0.955, the maxima of the x-extent 0.987, those of D 0.960);
-    the paper's Kondo potential holds the surface with a cohesive pressure of order sigma/l0, many
-    times sigma/R."""
+    gradient, ghost surface, mixed source) the resting drop holds sigma/R_e within 10% (measured
+    1.093 over the second half; the surface band is 3 of the 10 spacings, and with the mixed
+    source the pressure swings by +-6% between half periods: 1.044 over 4-8 periods) and stays
+    cold, and the n = 2 period is Rayleigh's within 5% (the fit of D 0.995, the maxima of the
+    x-extent 0.982, those of D 0.978); the paper's Kondo potential holds the surface with a
+    cohesive pressure of order sigma/l0, many times sigma/R."""
     from mpscupy.validation.droplet import DropConfig, measure
 
     res = measure(DropConfig(dim=2, resolution=10, periods=2.5), runs=("circle", "ellipse"))
