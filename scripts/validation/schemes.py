@@ -19,9 +19,10 @@ from mpscupy.validation.droplet import equimolar_radius
 
 TOL = 0.05  # every criterion: within 5% of the reference
 
-#: earlier runs, from before the named schemes, of exactly the ``capillary`` scheme's options (the
-#: drop scene's then defaults, sym gradient and ghost surface with the density source, plus the
-#: stress CSF at the capillary step 0.25): file -> (date, CPU) (docs/results/validation.md)
+#: earlier runs, from before the named schemes, of the ``capillary`` scheme's options with eq. 8's
+#: density source (the drop scene's then defaults, sym gradient and ghost surface with the density
+#: source, plus the stress CSF at the capillary step 0.25): file -> (date, CPU)
+#: (docs/results/validation.md)
 EARLIER_CAPILLARY = {
     "droplet_3d_R10_numpy_circle_surface_tension_model-csf_csf_form-stress_capillary_safety-0.25.json": (
         "2026-12-14",
@@ -273,10 +274,11 @@ def main() -> None:
             continue  # a member of a round-off ensemble (validation_schemes.md), not a scheme's row
         earlier = EARLIER_CAPILLARY.get(path.name)
         if earlier is not None:
-            d = {**d, "scheme": "capillary", "params": {}}
+            # the scheme's source then: eq. 8's density source
+            d = {**d, "scheme": "capillary", "params": {"ppe_source": "density", "source_gamma": "0.01"}}
         elif "scheme" not in d:
             continue  # a run from before the named schemes, of options that no scheme has
-        elif any(k != "scheme" for k in d.get("params", {})):
+        if any(k != "scheme" for k in d.get("params", {})):
             # a variant: the scheme with options overridden, named so that it reads as one
             sets = ", ".join(f"{k}={v}" for k, v in d["params"].items() if k != "scheme")
             d = {**d, "scheme": f"{d['scheme']} ({sets})"}
