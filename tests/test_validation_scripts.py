@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mpscupy.validation import maxima_period
-from mpscupy.validation.droplet import equimolar_radius, fit_period
+from mpscupy.validation.droplet import block_sem, equimolar_radius, fit_period
 
 
 @pytest.mark.parametrize("periods", [2.2, 3.0, 4.0])
@@ -53,3 +53,21 @@ def test_equimolar_radius_of_lattice_drops():
     assert equimolar_radius(n, l0, 2) == pytest.approx(np.sqrt(305 / np.pi) * l0, rel=1e-12)
     assert equimolar_radius(n, l0, 2) == pytest.approx(0.9853, abs=1e-4)
     assert equimolar_radius(4 * np.pi / 3 * 1000, l0, 3) == pytest.approx(1.0, rel=1e-12)
+
+
+def test_block_sem_sees_the_slow_swing_that_the_samples_own_scatter_hides():
+    """A resting drop's pressure: a slow swing (two cycles over the window) under fast noise. The
+    samples' own standard error counts 4,000 independent values and comes out ten times too
+    small; the block means see the swing. White noise alone gives the plain standard error."""
+    t = np.linspace(0.0, 1.0, 4000, endpoint=False)
+    swing = 1.0 + 0.06 * np.sin(2 * np.pi * 2 * t + 0.3)
+    noisy = swing + np.random.default_rng(2).normal(0.0, 0.02, t.size)
+    naive = noisy.std(ddof=1) / np.sqrt(t.size)
+    blocks = block_sem(noisy, 4)
+    # the four block means of the swing alone, their scatter over sqrt(4)
+    exact = np.array([swing[k * 1000 : (k + 1) * 1000].mean() for k in range(4)])
+    assert blocks == pytest.approx(exact.std(ddof=1) / 2, rel=0.05)
+    assert blocks > 10 * naive
+    white = np.random.default_rng(3).normal(0.0, 1.0, 40000)
+    assert block_sem(white, 4) == pytest.approx(1 / np.sqrt(40000), rel=0.8)
+    assert np.isnan(block_sem(np.ones(3), 4))

@@ -22,6 +22,7 @@ command line.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -276,6 +277,16 @@ def square(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
     )
 
 
+def block_sem(values: np.ndarray, blocks: int) -> float:
+    """Standard error of the mean of a time series from the means of ``blocks`` consecutive
+    blocks of equal length (the batch-means estimate; NaN with fewer samples than blocks)."""
+    n = len(values) // blocks
+    if n == 0:
+        return math.nan
+    means = np.asarray(values[: n * blocks], dtype=float).reshape(blocks, n).mean(axis=1)
+    return float(means.std(ddof=1) / math.sqrt(blocks))
+
+
 def shell_sums(rad: np.ndarray, values: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sum and count of ``values`` in the shells edges[k] <= rad < edges[k + 1] (beyond the last
     edge: the last shell), for a radial profile of the pressure."""
@@ -377,6 +388,11 @@ def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
         equimolar_radius_over_R=r_e / R,
         ppe_pressure=float(np.mean(ppe)),
         ppe_ratio=float(np.mean(ppe) / laplace),
+        # its standard error from the means of four consecutive blocks of the window: the
+        # pressure of a resting drop swings slowly (by +-6% between half periods with the mixed
+        # source at R/l0 = 10), so the samples are not independent and their own scatter would
+        # understate it
+        ppe_ratio_block_sem=block_sem(np.asarray(ppe) / laplace, 4),
         ppe_ratio_nominal_R=float(np.mean(ppe) / nominal),
         # the same over the shells inside R/2 (particle-weighted), and shell by shell from the centre
         ppe_ratio_core=float(shell_sum[core].sum() / max(shell_n[core].sum(), 1) / laplace),

@@ -145,6 +145,9 @@ def droplet_rows(d: dict) -> list[dict]:
                 cmd,
             )
         )
+        if "ppe_ratio_block_sem" in lap:
+            # the window's standard error from block means (runs since it was recorded)
+            out[-1]["standard_error"] = lap["ppe_ratio_block_sem"]
     if "oscillation" in d:
         o = d["oscillation"]
         cmd = _cmd("droplet.py", args + " --only ellipse", d["params"])
