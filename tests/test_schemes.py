@@ -118,18 +118,55 @@ def test_still_water_holds_rho_g_depth_with_the_default_scheme_and_heats_with_th
 
 
 @pytest.mark.slow
+def test_still_water_in_3d_holds_with_the_default_scheme_and_heats_with_the_papers():
+    """3D column of 10 layers, 6 l0 wide, to 0.6 s: the default scheme holds rho g (H - y) within
+    5% below the top three layers (measured 1.5%) and its kinetic energy falls (growth 0.84 over
+    the window's last two quarters); the paper's misses by 7.5% and heats (growth 1.78)."""
+    from mpscupy.validation.hydrostatic import measure
+
+    ok = measure(layers=10, dim=3, width_l0=6, t_end=0.6)
+    paper = measure(layers=10, dim=3, width_l0=6, t_end=0.6, extra={"scheme": "paper"})
+    assert ok["all_particles_inside_tank"] and paper["all_particles_inside_tank"]
+    assert ok["max_rel_error_below_top3"] < 0.05
+    assert ok["kinetic_energy_growth"] < 1.2
+    assert paper["max_rel_error_below_top3"] > 0.05
+    assert paper["kinetic_energy_growth"] > 1.4
+
+
+@pytest.mark.slow
+def test_dam_break_default_scheme_meets_the_experiment_and_the_inviscid_code():
+    """2D dam break at a/20 to T = 3.75 (600 steps): with the default scheme the water height at
+    the wall is Martin & Moyce's within 5% RMS (measured 1.6%) and the front the independent
+    inviscid code's within 3% (1.9%; the criterion's 2.3% is judged on ensembles at a/40, whose
+    single runs scatter by 0.6 points with round-off); the paper's scheme misses the height by
+    6.6%."""
+    from mpscupy.validation.dam_break import measure
+
+    ok = measure(resolution=20)
+    paper = measure(resolution=20, extra={"scheme": "paper"})
+    assert ok["scheme"] == "validated" and paper["scheme"] == "paper"
+    assert ok["height_rms_rel_vs_martin_moyce"] < 0.05
+    assert ok["front_rms_rel_vs_pysph"] < 0.03
+    assert paper["height_rms_rel_vs_martin_moyce"] > 0.05
+
+
+@pytest.mark.slow
 def test_drop_default_scheme_holds_laplace_and_rayleigh_the_papers_does_not():
     """2D drop, R/l0 = 10, 2.5 periods: with the drops' default scheme (capillary stress, sym
     gradient, ghost surface, mixed source) the resting drop holds sigma/R_e within 10% (measured
     1.093 over the second half; the surface band is 3 of the 10 spacings, and with the mixed
     source the pressure swings by +-6% between half periods: 1.044 over 4-8 periods) and stays
     cold, and the n = 2 period is Rayleigh's within 5% (the fit of D 0.995, the maxima of the
-    x-extent 0.982, those of D 0.978); the paper's Kondo potential holds the surface with a
-    cohesive pressure of order sigma/l0, many times sigma/R."""
+    x-extent 0.982, those of D 0.978), and a square relaxes to a circle without losing a particle;
+    the paper's Kondo potential holds the surface with a cohesive pressure of order sigma/l0, many
+    times sigma/R."""
     from mpscupy.validation.droplet import DropConfig, measure
 
-    res = measure(DropConfig(dim=2, resolution=10, periods=2.5), runs=("circle", "ellipse"))
+    res = measure(DropConfig(dim=2, resolution=10, periods=2.5), runs=("circle", "ellipse", "square"))
     assert res["scheme"] == "capillary"
+    # the square relaxes to a circle and keeps every particle (measured 1.03 over 2.5 periods)
+    assert res["square"]["outline_ratio_mean"] < 1.1
+    assert res["square"]["ejected"] == 0
     assert res["laplace"]["ppe_ratio"] == pytest.approx(1.0, abs=0.1)
     assert res["laplace"]["kinetic_energy_per_surface_energy"] < 1e-3
     osc = res["oscillation"]
