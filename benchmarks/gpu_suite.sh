@@ -28,6 +28,9 @@
 #               SPRAY_RUNS: other runs, one line of KEY=VALUE ... each),
 #               analysed over 1.6-3.2 ms: breakup length, angles, SMD, the share of particles
 #               flying alone (about 2 min a run on an H100)     -> OUTDIR/spray/spray.csv, runs
+#               SPRAY_LONG=1: each run resumed to 4.4 ms with snapshots every 0.2 ms and analysed
+#               again over 2.4-4.4 ms as well (the short window's spray.nc kept as
+#               spray_1.6ms.nc; both windows in spray.csv)
 #   drops       the drop validation on cupy (scripts/validation/droplet.py): 2D at R/l0 = 10, 20
 #               (circle, ellipse, square, 3 periods) and 40 (2 periods), 3D at R/l0 = 10 (the
 #               three) and 13 (circle, ellipse), all side by side; DROP_SET: KEY=VALUE ... for
@@ -219,7 +222,15 @@ scheme=capillary fragment_cohesion=0}"
         # shellcheck disable=SC2086
         "$PY" -m mpscupy run impinging-jets --backend cupy --set preset=paper $sets \
             --t-end 3.2e-3 --snapshot-every 4e-4 --out "$OUT/spray/$label" --overwrite --progress-every 60 &&
-            "$PY" -m mpscupy analyze "$OUT/spray/$label" --from 1.6e-3 || rc=$?
+            "$PY" -m mpscupy analyze "$OUT/spray/$label" --from 1.6e-3 || { rc=$?; continue; }
+        if [ "${SPRAY_LONG:-0}" = 1 ]; then
+            # the sheet's length scatters by 2-3 mm between snapshots over 1.6-3.2 ms: a longer,
+            # later window (the analysis writes spray.nc again, so keep the first one)
+            cp "$OUT/spray/$label/spray.nc" "$OUT/spray/$label/spray_1.6ms.nc" &&
+                "$PY" -m mpscupy resume "$OUT/spray/$label" --t-end 4.4e-3 --snapshot-every 2e-4 \
+                    --progress-every 60 &&
+                "$PY" -m mpscupy analyze "$OUT/spray/$label" --from 2.4e-3 || rc=$?
+        fi
     done
     "$PY" - "$OUT/spray" << 'PY'
 import sys
@@ -230,12 +241,13 @@ import xarray as xr
 out = Path(sys.argv[1])
 keys = ("breakup_length", "spray_angle", "spray_angle_edges", "spray_angle_flux", "lone_fraction")
 with open(out / "spray.csv", "w") as fh:
-    fh.write("run," + ",".join(f"{k}_mean,{k}_sem_eff" for k in keys) + ",smd_10mm,smd_20mm\n")
-    for f in sorted(out.glob("*/spray.nc")):
+    fh.write("run,window_from_ms," + ",".join(f"{k}_mean,{k}_sem_eff" for k in keys) + ",smd_10mm,smd_20mm\n")
+    for f in sorted([*out.glob("*/spray.nc"), *out.glob("*/spray_1.6ms.nc")]):
         ds = xr.open_dataset(f)
         vals = [f"{float(ds[k + s]):.6g}" for k in keys for s in ("_mean", "_sem_eff")]
         smd = [f"{float(v):.6g}" for v in ds["smd_mean"].values]
-        fh.write(",".join([f.parent.name, *vals, *smd]) + "\n")
+        start = f"{float(ds['time'].values[0]) * 1e3:.3g}"
+        fh.write(",".join([f.parent.name, start, *vals, *smd]) + "\n")
 print((out / "spray.csv").read_text())
 PY
     return "$rc"
