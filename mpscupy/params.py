@@ -360,9 +360,9 @@ NUMERICS["scheme"] = Param(
     "named group of the scheme options (" + ", ".join(SCHEME_PARAMS) + "): 'paper' = the paper's "
     "method (Koshizuka & Oka 1996, Kondo's potential with eq. 18's smoothing); 'validated' = mixed "
     "PPE source and corrected gradient (still water, dam break); 'capillary' = capillary-stress "
-    "surface force, sym gradient, ghost free surface (drops, jets); each scene's default is the "
-    "one that passes its checks (docs/results/validation_schemes.md); an option given explicitly "
-    "overrides its scheme's value",
+    "surface force, sym gradient, ghost free surface, mixed source (drops, jets); each scene's "
+    "default is the one that passes its checks (docs/results/validation_schemes.md); an option "
+    "given explicitly overrides its scheme's value",
     choices=tuple(SCHEMES),
 )
 
