@@ -100,37 +100,32 @@ def test_scenes_listing_names_each_scenes_scheme():
 
 
 @pytest.mark.slow
-def test_still_water_holds_rho_g_depth_with_the_default_scheme_and_heats_with_the_papers():
-    """2D column of 15 layers, 10 l0 wide, to 0.6 s: the default scheme (mixed source, corrected
-    gradient) holds rho g (H - y) within 5% below the top three layers and its kinetic energy does
-    not grow (measured 0.7%, growth 0.78); the paper's scheme heats up (energy growth 2.8 over the
-    window's two halves) and misses by 10%."""
+@pytest.mark.parametrize(
+    "column,paper_error,paper_growth",
+    [
+        # 2D, 15 layers, 10 l0 wide: default 0.7% (growth 0.78); paper 10%, heating (growth 2.8)
+        ({"layers": 15, "width_l0": 10}, 0.07, 2.0),
+        # 3D, 10 layers, 6 l0 wide: default 1.5% (growth 0.84); paper 7.5%, heating (growth 1.78)
+        ({"layers": 10, "dim": 3, "width_l0": 6}, 0.05, 1.4),
+    ],
+    ids=["2d", "3d"],
+)
+def test_still_water_holds_rho_g_depth_with_the_default_scheme_and_heats_with_the_papers(
+    column, paper_error, paper_growth
+):
+    """Columns to 0.6 s: the default scheme (mixed source, corrected gradient) holds rho g (H - y)
+    within 5% below the top three layers and its kinetic energy does not grow over the window's
+    last two quarters; the paper's scheme misses and heats up."""
     from mpscupy.validation.hydrostatic import measure
 
-    ok = measure(layers=15, t_end=0.6, width_l0=10)
-    paper = measure(layers=15, t_end=0.6, width_l0=10, extra={"scheme": "paper"})
+    ok = measure(t_end=0.6, **column)
+    paper = measure(t_end=0.6, extra={"scheme": "paper"}, **column)
     assert ok["scheme"] == "validated" and paper["scheme"] == "paper"
-    assert ok["all_particles_inside_tank"]
-    assert ok["max_rel_error_below_top3"] < 0.05
-    assert ok["kinetic_energy_growth"] < 1.2
-    assert paper["max_rel_error_below_top3"] > 0.07
-    assert paper["kinetic_energy_growth"] > 2.0
-
-
-@pytest.mark.slow
-def test_still_water_in_3d_holds_with_the_default_scheme_and_heats_with_the_papers():
-    """3D column of 10 layers, 6 l0 wide, to 0.6 s: the default scheme holds rho g (H - y) within
-    5% below the top three layers (measured 1.5%) and its kinetic energy falls (growth 0.84 over
-    the window's last two quarters); the paper's misses by 7.5% and heats (growth 1.78)."""
-    from mpscupy.validation.hydrostatic import measure
-
-    ok = measure(layers=10, dim=3, width_l0=6, t_end=0.6)
-    paper = measure(layers=10, dim=3, width_l0=6, t_end=0.6, extra={"scheme": "paper"})
     assert ok["all_particles_inside_tank"] and paper["all_particles_inside_tank"]
     assert ok["max_rel_error_below_top3"] < 0.05
     assert ok["kinetic_energy_growth"] < 1.2
-    assert paper["max_rel_error_below_top3"] > 0.05
-    assert paper["kinetic_energy_growth"] > 1.4
+    assert paper["max_rel_error_below_top3"] > paper_error
+    assert paper["kinetic_energy_growth"] > paper_growth
 
 
 @pytest.mark.slow

@@ -63,12 +63,13 @@ class FusedOps:
         from mpscupy.operators import R_MIN
 
         k = self.k
-        f = k.st_raw(*self._fluid_rows(ctx, stage.re), stage.l0, stage.potential_scale)
+        rows = self._fluid_rows(ctx, stage.re)
+        f = k.st_raw(*rows, stage.l0, stage.potential_scale)
         if stage.c_smooth == 0.0:
             return f
         coef = stage.c_smooth * stage.dim / stage.n0_smooth
         rmin = R_MIN * stage.l0
-        return k.st_smooth(f, *self._fluid_rows(ctx, stage.re), stage.re_smooth, rmin, coef)
+        return k.st_smooth(f, *rows, stage.re_smooth, rmin, coef)
 
     def csf_stress(self, ctx: Any, stage: Any) -> Any:
         coef = stage.D * stage.B * stage.sigma / stage.rho
