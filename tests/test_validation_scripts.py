@@ -71,3 +71,23 @@ def test_block_sem_sees_the_slow_swing_that_the_samples_own_scatter_hides():
     white = np.random.default_rng(3).normal(0.0, 1.0, 40000)
     assert block_sem(white, 4) == pytest.approx(1 / np.sqrt(40000), rel=0.8)
     assert np.isnan(block_sem(np.ones(3), 4))
+
+
+def test_drop_samples_start_where_the_config_says():
+    """The resting drop's window: half-way through the run unless ``sample_from`` moves it. A
+    coarse circle to 0.3 periods, sampled every fifth step: from the start it holds twice the
+    samples of its second half, and the summary records where they began."""
+    from mpscupy.scenes.droplet import n2_period
+    from mpscupy.validation.droplet import DropConfig, run
+
+    half = DropConfig(resolution=6, periods=0.3)
+    whole = DropConfig(resolution=6, periods=0.3, sample_from=0.0)
+    assert half.window_start == pytest.approx(0.15)
+    assert whole.window_start == 0.0
+    sim, late, _, _ = run("circle", half, {})
+    _, every, _, _ = run("circle", whole, {})
+    p = sim.case.params
+    T = n2_period(2, p["sigma"], p["rho"], p["R"])
+    assert 0.3 * T <= sim.time < 0.302 * T  # to the end, within one step
+    assert len(every) == pytest.approx(2 * len(late), abs=2)
+    assert len(late) >= 10

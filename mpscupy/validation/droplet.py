@@ -6,7 +6,8 @@ omega^2 = 6 sigma/(rho R^3); Lamb in 3D, 8 sigma/(rho R^3)):
   square  : largest/smallest radius of the outline (outermost particle per sector) after the
             transient, and of the free-surface particles (n < beta n0); ejected particles
             (farther than 2 l0 from every other), centre-of-mass drift;
-  circle  : mean pressure of particles more than 3 l0 inside the surface over the second half,
+  circle  : mean pressure of particles more than 3 l0 inside the surface over the second half
+            of the run (or from ``DropConfig.sample_from``),
             against sigma/R_e (2D) or 2 sigma/R_e (3D), R_e the drop's equimolar radius
             (``equimolar_radius``; also against the nominal R): the PPE pressure itself, the cohesive pressure
             of the potential (minus its pair virial, of order sigma/l0), and the mechanical pressure
@@ -42,13 +43,20 @@ RADIUS = 1e-3
 
 @dataclass(frozen=True)
 class DropConfig:
-    """One drop validation: dimension, R/l0, run length in n = 2 periods, backend and solver."""
+    """One drop validation: dimension, R/l0, run length in n = 2 periods, backend and solver, and
+    where the resting drop's samples start (in periods; None: half-way through the run)."""
 
     dim: int = 2
     resolution: float = 10.0
     periods: float = 3.0
     backend: str = "numpy"
     solver: str = "pcg-jacobi"
+    sample_from: float | None = None
+
+    @property
+    def window_start(self) -> float:
+        """The first sampled time, in n = 2 periods."""
+        return 0.5 * self.periods if self.sample_from is None else self.sample_from
 
 
 def outline_ratio(x: np.ndarray, r_over_l0: float) -> float:
@@ -152,7 +160,8 @@ def backend_for(name: str) -> Any:
 
 
 def run(shape: str, cfg: DropConfig, extra: dict) -> tuple[Simulation, list, float, np.ndarray]:
-    """One run to ``cfg.periods`` n = 2 periods: samples over its second half, and per step
+    """One run to ``cfg.periods`` n = 2 periods: samples from ``cfg.window_start`` on (every fifth
+    step), and per step
     (t, D) with D = <x^2> - <y^2> (2D) or <x^2> - (<y^2> + <z^2>)/2 (3D), in l0^2."""
     R = RADIUS
     l0 = R / cfg.resolution
@@ -163,7 +172,7 @@ def run(shape: str, cfg: DropConfig, extra: dict) -> tuple[Simulation, list, flo
     samples, moment = [], []
 
     def cb(s):
-        if s.step_count % 5 == 0 and s.time > 0.5 * cfg.periods * T:
+        if s.step_count % 5 == 0 and s.time > cfg.window_start * T:
             samples.append(s.state.to_host())
         if shape == "ellipse":
             x = s.state.position[s.state.fluid]
@@ -469,7 +478,13 @@ def measure(
     and, in 2D, ``lattice`` (:func:`lattice_shear_modulus`)."""
     cfg = cfg or DropConfig()
     extra = dict(extra or {})
-    res: dict = dict(dim=cfg.dim, resolution=cfg.resolution, periods=cfg.periods, params=extra)
+    res: dict = dict(
+        dim=cfg.dim,
+        resolution=cfg.resolution,
+        periods=cfg.periods,
+        window_from=cfg.window_start,
+        params=extra,
+    )
     p = make_case("droplet", dim=cfg.dim, R=RADIUS, l0=RADIUS / cfg.resolution, **extra).params
     res["scheme"] = p["scheme"]
     l0, d = p["l0"], p["dim"]

@@ -27,15 +27,20 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", default="scripts/validation/results")
     ap.add_argument("--periods", type=float, default=3.0, help="run length in n = 2 periods")
+    ap.add_argument(
+        "--sample-from", type=float, default=None, help="samples' start, in periods (default: half the run)"
+    )
     ap.add_argument("--only", default=",".join(RUNS), help="comma-separated runs to do")
     args = ap.parse_args()
     extra = dict(s.split("=", 1) for s in args.set)
     only = tuple(args.only.split(","))
-    cfg = DropConfig(args.dim, args.resolution, args.periods, args.backend, args.solver)
+    cfg = DropConfig(args.dim, args.resolution, args.periods, args.backend, args.solver, args.sample_from)
     res = measure(cfg, extra, only)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs = "" if len(only) == len(RUNS) else "_" + "-".join(only)
+    if args.sample_from is not None:
+        runs += f"_{args.periods:g}T_from-{args.sample_from:g}T"
     tag = f"droplet_{args.dim}d_R{args.resolution:g}_{args.backend}_{res['scheme']}{runs}" + "".join(
         f"_{k}-{v}" for k, v in extra.items() if k != "scheme"
     )
