@@ -155,6 +155,16 @@ NUMERICS = {
         "ppe_source=ecs, Khayyer & Gotoh's terms alone)",
         check=closed_fraction,
     ),
+    "source_divergence": Param(
+        "source_divergence",
+        "velocity",
+        str,
+        "the velocity whose divergence the mixed and ecs sources and the ghost free surface read: "
+        "'velocity' = u* (Tanaka & Masunaga 2010), 'increment' = u* - u^n, this step's explicit "
+        "change alone (the previous step's pressure correction is not fed back; with the "
+        "momentum-conserving gradient that feedback rings the pressure from step to step)",
+        choices=("velocity", "increment"),
+    ),
     "free_surface_pressure": Param(
         "free_surface_pressure",
         "dirichlet",

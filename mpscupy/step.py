@@ -88,7 +88,7 @@ class MPSMethod:
         self.source = ppe_source(p, c.n0)
         self.free_surface = free_surface_condition(p, c)
         self.divergence = (
-            VelocityDivergence(c)
+            VelocityDivergence(c, p["source_divergence"] == "increment")
             if self.source.needs_divergence or self.free_surface.needs_divergence
             else None
         )

@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from mpscupy.errors import InputError
@@ -187,3 +188,43 @@ def test_run_json_records_the_scheme_and_its_options(tmp_path, values, scheme):
     for k in SCHEME_PARAMS:
         if k in info:
             assert info[k] == values.get(k, SCHEMES[scheme][k]), k
+
+
+def _resting_drop_pressures(backend, **options) -> np.ndarray:
+    """The interior pressure (more than 3 l0 inside) of a resting 2D drop at R/l0 = 10, in
+    sigma/R, at each of the last 60 steps of a quarter period with the capillary scheme."""
+    from mpscupy.scenes.droplet import n2_period
+    from mpscupy.simulation import Simulation
+
+    R, l0 = 1e-3, 1e-4
+    case = make_case("droplet", dim=2, R=R, l0=l0, shape="circle", **options)
+    p = case.params
+    sim = Simulation(case, backend=backend, solver="pcg-jacobi", timing=False)
+    out = []
+
+    def cb(s):
+        x = s.state.to_host()
+        inner = np.linalg.norm(x["position"] - x["position"].mean(axis=0), axis=1) < R - 3 * l0
+        out.append(x["pressure"][inner].mean())
+
+    sim.run(t_end=0.25 * n2_period(2, p["sigma"], p["rho"], R), progress=False, callback=cb)
+    return np.asarray(out[-60:]) / (p["sigma"] / R)
+
+
+def test_increment_divergence_stills_the_resting_drops_step_to_step_pressure(backend):
+    """The mixed source with div u* feeds the divergence that the sym gradient's correction
+    leaves in u^n back into the next step: the resting drop's pressure alternates (measured: a
+    mean step-to-step change of 1.8 sigma/R clamped, 34 and growing unclamped). With the
+    divergence of this step's change alone it changes by 0.15-0.18 sigma/R a step, about
+    Laplace's mean, and needs no clamp to stay there."""
+    rings = _resting_drop_pressures(backend)
+    rings_free = _resting_drop_pressures(backend, clamp_negative_pressure=False)
+    still = _resting_drop_pressures(backend, source_divergence="increment")
+    still_free = _resting_drop_pressures(
+        backend, source_divergence="increment", clamp_negative_pressure=False
+    )
+    assert np.abs(np.diff(rings)).mean() > 1.0
+    assert np.abs(np.diff(rings_free)).mean() > 10.0
+    for p in (still, still_free):
+        assert np.abs(np.diff(p)).mean() < 0.3
+        assert p.mean() == pytest.approx(1.0, abs=0.05)

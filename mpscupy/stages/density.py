@@ -20,11 +20,20 @@ class NumberDensity:
 
 class VelocityDivergence:
     """div u* at r* over every neighbour (walls and dummies at rest take part); u* carries this
-    step's explicit forces. Run only where the PPE source or the free surface reads it."""
+    step's explicit forces. Run only where the PPE source or the free surface reads it.
 
-    def __init__(self, c: Constants) -> None:
+    With ``increment`` the divergence is that of u* - u^n, the explicit forces' change alone: the
+    divergence that the previous step's pressure correction left in u^n is then not fed back
+    into this step's source. With the sym gradient, whose divergence is not the PPE's
+    Laplacian, that feedback is a pressure that alternates from step to step (a resting 2D drop
+    at R/l0 = 10: its interior between 0 and 3.5 sigma/R, growing where negative pressures are not
+    clamped); the density term alone then restores the number density."""
+
+    def __init__(self, c: Constants, increment: bool = False) -> None:
         self.c = c
+        self.increment = increment
 
     def run(self, s: StepData) -> None:
         nd = s.state.n_dummy
-        s.div_u = s.ops.divergence(s.at_star, s.u_star, nd, self.c.re_n, self.c.n0, self.c.l0)
+        u = s.u_star - s.u if self.increment else s.u_star
+        s.div_u = s.ops.divergence(s.at_star, u, nd, self.c.re_n, self.c.n0, self.c.l0)
