@@ -91,3 +91,24 @@ def test_drop_samples_start_where_the_config_says():
     assert 0.3 * T <= sim.time < 0.302 * T  # to the end, within one step
     assert len(every) == pytest.approx(2 * len(late), abs=2)
     assert len(late) >= 10
+
+
+def test_drop_jitter_moves_the_start_by_its_seed():
+    """The ensemble's jitter: each fluid particle's start moved by N(0, jitter l0), the same for
+    the same seed, another for another seed, none without it."""
+    from mpscupy.validation.droplet import DropConfig, run
+
+    def start(**kw):
+        cfg = DropConfig(resolution=6, periods=0.3, sample_from=0.0, **kw)
+        return run("circle", cfg, {})[1][0]["position"]
+
+    plain, one, again, two = (
+        start(),
+        start(jitter=1e-3, seed=1),
+        start(jitter=1e-3, seed=1),
+        start(jitter=1e-3, seed=2),
+    )
+    l0 = 1e-3 / 6
+    np.testing.assert_array_equal(one, again)
+    assert 0.3e-3 * l0 < np.abs(one - plain).mean() < 3e-3 * l0
+    assert np.abs(two - one).mean() > 0.3e-3 * l0

@@ -30,12 +30,14 @@ from typing import Any
 
 import numpy as np
 
+from mpscupy.backends import get_backend
 from mpscupy.neighbors import find_pairs
 from mpscupy.operators import lattice_constants, weight
 from mpscupy.physics.surface_tension import coefficient, potential_derivative
 from mpscupy.scenes import make_case
 from mpscupy.scenes.droplet import n2_period
 from mpscupy.simulation import Simulation
+from mpscupy.state import ParticleState
 
 #: the drop's radius in every run (R/l0 sets l0)
 RADIUS = 1e-3
@@ -43,8 +45,10 @@ RADIUS = 1e-3
 
 @dataclass(frozen=True)
 class DropConfig:
-    """One drop validation: dimension, R/l0, run length in n = 2 periods, backend and solver, and
-    where the resting drop's samples start (in periods; None: half-way through the run)."""
+    """One drop validation: dimension, R/l0, run length in n = 2 periods, backend and solver;
+    where the samples start (in periods; None: half-way through the run); and a jitter of the
+    start (each fluid particle moved by a normal deviate of ``jitter`` l0, generator ``seed``),
+    for an ensemble of runs whose round-off paths part."""
 
     dim: int = 2
     resolution: float = 10.0
@@ -52,6 +56,8 @@ class DropConfig:
     backend: str = "numpy"
     solver: str = "pcg-jacobi"
     sample_from: float | None = None
+    jitter: float = 0.0
+    seed: int = 0
 
     @property
     def window_start(self) -> float:
@@ -168,7 +174,16 @@ def run(shape: str, cfg: DropConfig, extra: dict) -> tuple[Simulation, list, flo
     case = make_case("droplet", dim=cfg.dim, R=R, l0=l0, shape=shape, **extra)
     p = case.params
     T = n2_period(p["dim"], p["sigma"], p["rho"], R)
-    sim = Simulation(case, backend=backend_for(cfg.backend), solver=cfg.solver, timing=False)
+    bk = backend_for(cfg.backend)
+    bk = get_backend(bk) if isinstance(bk, str) else bk
+    state = None
+    if cfg.jitter > 0.0:
+        init = case.build()
+        pos = init.position.copy()
+        f = init.kind == 0
+        pos[f] += cfg.jitter * l0 * np.random.default_rng(cfg.seed).standard_normal(pos[f].shape)
+        state = ParticleState.from_host(bk, pos, init.velocity, init.kind)
+    sim = Simulation(case, backend=bk, solver=cfg.solver, timing=False, state=state)
     samples, moment = [], []
 
     def cb(s):
@@ -309,7 +324,6 @@ def csf_anisotropy(x: np.ndarray, p: dict) -> np.ndarray:
     the virial stress of its pairs, S_i = 1/2 sum_j rho a_ij (x_j - x_i), along the surface less
     across it, the surface taken normal to the radius from the drop's centre (S_tt averaged over
     the d - 1 directions along it). Its integral through the band is the tension."""
-    from mpscupy.backends import get_backend
     from mpscupy.physics.base import StageContext
     from mpscupy.physics.csf import ContinuumSurfaceForce
 
@@ -483,6 +497,8 @@ def measure(
         resolution=cfg.resolution,
         periods=cfg.periods,
         window_from=cfg.window_start,
+        jitter=cfg.jitter,
+        seed=cfg.seed,
         params=extra,
     )
     p = make_case("droplet", dim=cfg.dim, R=RADIUS, l0=RADIUS / cfg.resolution, **extra).params
