@@ -18,7 +18,7 @@ import numpy as np
 from mpscupy.backends import get_backend
 from mpscupy.scenes import make_case
 from mpscupy.simulation import Simulation
-from mpscupy.state import ParticleState
+from mpscupy.validation.ensemble import jittered_start
 
 
 def reference(name: str) -> np.ndarray:
@@ -63,13 +63,7 @@ def measure(
     case = make_case("dam-break", dim=dim, l0=a / resolution, a=a, **extra)
     g = case.params["g"]
     bk = get_backend(backend)
-    state = None
-    if jitter > 0.0:
-        init = case.build()
-        pos = init.position.copy()
-        f = init.kind == 0
-        pos[f] += jitter * case.params["l0"] * np.random.default_rng(seed).standard_normal(pos[f].shape)
-        state = ParticleState.from_host(bk, pos, init.velocity, init.kind)
+    state = jittered_start(case, bk, jitter, seed)
     sim = Simulation(case, backend=bk, solver=solver, timing=False, state=state)
     rows = []
 

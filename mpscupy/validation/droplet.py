@@ -37,7 +37,7 @@ from mpscupy.physics.surface_tension import coefficient, potential_derivative
 from mpscupy.scenes import make_case
 from mpscupy.scenes.droplet import n2_period
 from mpscupy.simulation import Simulation
-from mpscupy.state import ParticleState
+from mpscupy.validation.ensemble import jittered_start
 
 #: the drop's radius in every run (R/l0 sets l0)
 RADIUS = 1e-3
@@ -176,13 +176,7 @@ def run(shape: str, cfg: DropConfig, extra: dict) -> tuple[Simulation, list, flo
     T = n2_period(p["dim"], p["sigma"], p["rho"], R)
     bk = backend_for(cfg.backend)
     bk = get_backend(bk) if isinstance(bk, str) else bk
-    state = None
-    if cfg.jitter > 0.0:
-        init = case.build()
-        pos = init.position.copy()
-        f = init.kind == 0
-        pos[f] += cfg.jitter * l0 * np.random.default_rng(cfg.seed).standard_normal(pos[f].shape)
-        state = ParticleState.from_host(bk, pos, init.velocity, init.kind)
+    state = jittered_start(case, bk, cfg.jitter, cfg.seed)
     sim = Simulation(case, backend=bk, solver=cfg.solver, timing=False, state=state)
     samples, moment = [], []
 
