@@ -151,7 +151,7 @@ def test_drop_default_scheme_holds_laplace_and_rayleigh_the_papers_does_not():
     """2D drop, R/l0 = 10, 2.5 periods: with the drops' default scheme (capillary stress, sym
     gradient, ghost surface, mixed source) the resting drop holds sigma/R_e within 10% (measured
     1.093 over the second half; the surface band is 3 of the 10 spacings, and with the mixed
-    source the pressure swings by +-6% between half periods: 1.044 over 4-8 periods) and stays
+    source the pressure swings by +-6% between half periods: 1.054 over 1.5-8 periods) and stays
     cold, and the n = 2 period is Rayleigh's within 5% (the fit of D 0.995, the maxima of the
     x-extent 0.982, those of D 0.978), and a square relaxes to a circle without losing a particle;
     the paper's Kondo potential holds the surface with a cohesive pressure of order sigma/l0, many

@@ -76,7 +76,7 @@ def test_block_sem_sees_the_slow_swing_that_the_samples_own_scatter_hides():
 def test_drop_samples_start_where_the_config_says():
     """The resting drop's window: half-way through the run unless ``sample_from`` moves it. A
     coarse circle to 0.3 periods, sampled every fifth step: from the start it holds twice the
-    samples of its second half, and the summary records where they began."""
+    samples of its second half."""
     from mpscupy.scenes.droplet import n2_period
     from mpscupy.validation.droplet import DropConfig, run
 
@@ -99,7 +99,8 @@ def test_drop_jitter_moves_the_start_by_its_seed():
     from mpscupy.validation.droplet import DropConfig, run
 
     def start(**kw):
-        cfg = DropConfig(resolution=6, periods=0.3, sample_from=0.0, **kw)
+        # the first sample (step 5) is all the test reads: a short run
+        cfg = DropConfig(resolution=6, periods=0.03, sample_from=0.0, **kw)
         return run("circle", cfg, {})[1][0]["position"]
 
     plain, one, again, two = (

@@ -174,8 +174,7 @@ def run(shape: str, cfg: DropConfig, extra: dict) -> tuple[Simulation, list, flo
     case = make_case("droplet", dim=cfg.dim, R=R, l0=l0, shape=shape, **extra)
     p = case.params
     T = n2_period(p["dim"], p["sigma"], p["rho"], R)
-    bk = backend_for(cfg.backend)
-    bk = get_backend(bk) if isinstance(bk, str) else bk
+    bk = get_backend(backend_for(cfg.backend))
     state = jittered_start(case, bk, cfg.jitter, cfg.seed)
     sim = Simulation(case, backend=bk, solver=cfg.solver, timing=False, state=state)
     samples, moment = [], []
