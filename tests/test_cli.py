@@ -139,10 +139,15 @@ def test_version_is_the_package_version():
     r = run_cli("--version")
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == f"mpscupy {mpscupy.__version__}"
-    # and the installed distribution's, which pyproject reads from the same attribute
-    from importlib.metadata import version
+    # and the installed distribution's, which pyproject reads from the same attribute; a source
+    # tree on PYTHONPATH (the GPU machines run the suite so) has no distribution to compare
+    from importlib.metadata import PackageNotFoundError, version
 
-    assert version("mpscupy") == mpscupy.__version__
+    try:
+        installed = version("mpscupy")
+    except PackageNotFoundError:
+        pytest.skip("mpscupy is not installed (run from a source tree): no distribution version")
+    assert installed == mpscupy.__version__
 
 
 def test_killed_run_keeps_its_snapshots_and_resumes(tmp_path):
