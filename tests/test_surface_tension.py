@@ -261,3 +261,30 @@ def test_droplet_validation_stress_balance_of_the_csf_disk():
     gamma, p_mech = mod.csf_stress_balance(case.build().position, p)
     assert gamma / p["sigma"] == pytest.approx(0.940, abs=0.005)
     assert p_mech / (p["sigma"] / p["R"]) == pytest.approx(1.042, abs=0.005)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_pressure_pair_stress_is_isotropic_inside_and_a_negative_tension_at_the_surface(dim):
+    """The sym gradient's pair stress, -1/2 (d/n0) sum_j (p_i + p_j) w dx dx/r^2: a uniform
+    pressure P on the lattice drop (R = 10 l0) is isotropic at every particle with a full
+    neighbourhood, and in the surface layers, which miss more pairs across the surface than along
+    it, S_tt - S_rr < 0: the pressure's own tension, a fraction of -P l0 (measured -0.229 P l0 in
+    2D, -0.218 P l0 in 3D). A wrong factor (1/2, d/n0) would scale that; a wrong sign of the
+    radial projection would make the surface's anisotropy positive."""
+    from mpscupy.operators import lattice_constants
+    from mpscupy.validation import droplet as mod
+
+    case = make_case("droplet", dim=dim, R=1e-3, l0=1e-4, scheme="capillary")
+    p = case.params
+    x = case.build().position
+    n0, _ = lattice_constants(dim, p["re_n"] * p["l0"], p["l0"])
+    P = 70.0
+    aniso = mod.pressure_anisotropy(x, np.full(len(x), P), p, n0)
+    rad = np.linalg.norm(x - x.mean(axis=0), axis=1)
+    inside = rad < p["R"] - 3 * p["l0"]
+    np.testing.assert_allclose(aniso[inside], 0.0, atol=1e-9 * P)
+    outer = rad > p["R"] - 1.5 * p["l0"]
+    # the outer layer's mean (-0.16 P in 2D, -0.15 P in 3D; a few staircase corners are positive)
+    assert aniso[outer].mean() < -0.1 * P
+    gamma, _ = mod.stress_balance(x, aniso, p)
+    assert gamma / (P * p["l0"]) == pytest.approx(-0.229 if dim == 2 else -0.218, abs=0.005)

@@ -312,11 +312,20 @@ def shell_sums(rad: np.ndarray, values: np.ndarray, edges: np.ndarray) -> tuple[
     return np.bincount(k, values, minlength=n), np.bincount(k, minlength=n).astype(float)
 
 
+def radial_anisotropy(x: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """S_tt - S_rr of each particle's stress S (n x d x d), the surface taken normal to the radius
+    from the drop's centre (S_tt averaged over the d - 1 directions along it)."""
+    d = x.shape[1]
+    rv = x - x.mean(axis=0)
+    nr = rv / np.maximum(np.linalg.norm(rv, axis=1), 1e-30)[:, None]
+    srr = np.einsum("ni,nij,nj->n", nr, S, nr)
+    return (np.trace(S, axis1=1, axis2=2) - srr) / (d - 1) - srr
+
+
 def csf_anisotropy(x: np.ndarray, p: dict) -> np.ndarray:
     """S_tt - S_rr of every particle of a drop held by the stress CSF (``csf_form=stress``) [Pa]:
     the virial stress of its pairs, S_i = 1/2 sum_j rho a_ij (x_j - x_i), along the surface less
-    across it, the surface taken normal to the radius from the drop's centre (S_tt averaged over
-    the d - 1 directions along it). Its integral through the band is the tension."""
+    across it (``radial_anisotropy``). Its integral through the band is the tension."""
     from mpscupy.physics.base import StageContext
     from mpscupy.physics.csf import ContinuumSurfaceForce
 
@@ -327,26 +336,50 @@ def csf_anisotropy(x: np.ndarray, p: dict) -> np.ndarray:
     pair, coef = st.stress_pairs(ctx)
     S = np.zeros((len(x), d, d))
     np.add.at(S, ctx.i, 0.5 * p["rho"] * coef * pair[:, :, None] * ctx.dx[:, None, :])
-    rv = x - x.mean(axis=0)
-    nr = rv / np.maximum(np.linalg.norm(rv, axis=1), 1e-30)[:, None]
-    srr = np.einsum("ni,nij,nj->n", nr, S, nr)
-    return (np.trace(S, axis1=1, axis2=2) - srr) / (d - 1) - srr
+    return radial_anisotropy(x, S)
 
 
-def csf_stress_balance(x: np.ndarray, p: dict) -> tuple[float, float]:
-    """(gamma, p_mech) of a drop held by the stress CSF (``csf_form=stress``): the virial stress of
-    its pairs (``csf_anisotropy``), averaged in 1 l0 shells about the centre into a field, gives
-    the drop's tension gamma = int (S_tt - S_rr) dr [N/m] and the interior pressure that mechanical
-    balance of that stress asks for, p_mech = (d - 1) int (S_tt - S_rr)/r dr [Pa]."""
+def pressure_anisotropy(x: np.ndarray, pressure: np.ndarray, p: dict, n0: float) -> np.ndarray:
+    """S_tt - S_rr of the pair stress of the pressure force with ``pressure_gradient=sym``
+    (eq. 5 with p_i + p_j for p_j - p_hat_i) [Pa]: rho a_ij = -(d/n0)(p_i + p_j) w dx/r^2, so
+    S_i = -1/2 (d/n0) sum_j (p_i + p_j) w dx dx/r^2, which is -p I inside a uniform pressure.
+    Near the free surface the pairs that would cross it are missing, more of them across the
+    surface than along it, so a pressure in the band is stressed more along the surface than
+    across: a negative tension of the pressure itself, which the continuum's isotropic pressure
+    does not have."""
+    d, l0 = p["dim"], p["l0"]
+    re = p["re_n"] * l0
+    pr = find_pairs(x, re)
+    dx = x[pr.j] - x[pr.i]
+    c = -0.5 * (d / n0) * (pressure[pr.i] + pressure[pr.j]) * weight(pr.r, re, l0) / pr.r**2
+    S = np.zeros((len(x), d, d))
+    np.add.at(S, pr.i, c[:, None, None] * dx[:, :, None] * dx[:, None, :])
+    return radial_anisotropy(x, S)
+
+
+def stress_balance(x: np.ndarray, aniso: np.ndarray, p: dict, inner: float = 0.0) -> tuple[float, float]:
+    """(gamma, p_mech) of a resting drop's pair stress anisotropy S_tt - S_rr (``csf_anisotropy``,
+    ``pressure_anisotropy``), averaged in 1 l0 shells about the centre into a field: the tension
+    gamma = int (S_tt - S_rr) dr [N/m] and the interior pressure that mechanical balance of that
+    stress asks for, p_mech = (d - 1) int (S_tt - S_rr)/r dr [Pa] (d Sigma_rr/dr +
+    (d - 1)(Sigma_rr - Sigma_tt)/r = 0 with Sigma_rr = 0 outside and -p inside). ``inner``: the
+    radius (in R) from which the shells count: a stress whose anisotropy inside is noise (the
+    pressure's) would have it weighted by 1/r, largest in the few particles at the centre."""
     l0, R, d = p["l0"], p["R"], p["dim"]
     rad = np.linalg.norm(x - x.mean(axis=0), axis=1)
-    aniso = csf_anisotropy(x, p)
+    aniso = np.where(rad >= inner * R, aniso, 0.0)
     edges = np.arange(0.0, R / l0 + 4.0) * l0
     total, _ = shell_sums(rad, aniso, edges)
     ring = edges[1:] ** d - edges[:-1] ** d
     field = total * l0**d / (np.pi * ring if d == 2 else 4.0 / 3.0 * np.pi * ring)
     rc = 0.5 * (edges[1:] + edges[:-1])
     return float((field * l0).sum()), float((d - 1) * (field / rc * l0).sum())
+
+
+def csf_stress_balance(x: np.ndarray, p: dict) -> tuple[float, float]:
+    """(gamma, p_mech) of a drop held by the stress CSF (``csf_form=stress``): ``stress_balance``
+    of the surface stress alone (``csf_anisotropy``)."""
+    return stress_balance(x, csf_anisotropy(x, p), p)
 
 
 def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
@@ -356,6 +389,7 @@ def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
     re_st = p["re_st"] * l0
     C = coefficient(d, p["sigma"], l0, re_st)
     ppe, cohesive, mech, ke, tension = [], [], [], [], []
+    p_tension, p_mech = [], []  # the sym pressure force's own pair stress (stress CSF)
     # the potential's virial means nothing for the stress CSF, which has its own stress balance
     stress_csf = p.get("surface_tension_model") == "csf" and p.get("csf_form") == "stress"
     # the PPE pressure against the distance from the centre, in 1 l0 shells: whether the inner
@@ -376,6 +410,13 @@ def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
             gam, pm = csf_stress_balance(x, p)
             tension.append(gam)
             mech.append(pm)
+            if p["pressure_gradient"] == "sym":
+                # the band alone: the surface stress reaches 5 l0 into the drop, within R/2 from
+                # R/l0 = 10 on
+                pa = pressure_anisotropy(x, h["pressure"], p, n0)
+                p_gam, p_pm = stress_balance(x, pa, p, inner=0.5)
+                p_tension.append(p_gam)
+                p_mech.append(p_pm)
             continue
         pr = find_pairs(x, max(re_st, p["re_n"] * l0))
         # virial pressure of the potential pair forces, (1/(2 d l0^d)) sum_j r_ij . F_ij
@@ -422,6 +463,11 @@ def circle(cfg: DropConfig, extra: dict, res: dict, p: dict, n0: float) -> None:
         mechanical_ratio=float(np.mean(mech) / laplace),
         mechanical_ratio_std=float(np.std(mech) / laplace),
         tension_ratio=float(np.mean(tension) / p["sigma"]) if tension else None,
+        # stress CSF with the sym gradient: the tension of the pressure's own pair stress
+        # (``pressure_anisotropy``), and the interior pressure that the surface stress and the
+        # pressure's band stress together ask for (the PPE pressure where the drop is at rest)
+        pressure_tension_ratio=float(np.mean(p_tension) / p["sigma"]) if p_tension else None,
+        total_mechanical_ratio=float((np.mean(mech) + np.mean(p_mech)) / laplace) if p_mech else None,
         kinetic_energy_mean=float(np.mean(ke)),
         kinetic_energy_per_surface_energy=float(
             np.mean(ke) / (p["sigma"] * (2 * np.pi * R if d == 2 else 4 * np.pi * R**2))
