@@ -299,6 +299,8 @@ SCHEME_PARAMS = (
     "csf_form",
     "c_smooth",
     "fragment_cohesion",
+    "csf_depth_correction",
+    "csf_pressure_tension",
 )
 
 SCHEMES: dict[str, dict[str, Any]] = {
@@ -316,6 +318,8 @@ SCHEMES: dict[str, dict[str, Any]] = {
         "csf_form": "curvature",
         "c_smooth": 1.0,
         "fragment_cohesion": 0.0,
+        "csf_depth_correction": False,
+        "csf_pressure_tension": False,
     },
     # free-surface water under gravity (hydrostatic, dam break; docs/results/validation_schemes.md):
     # the velocity-divergence source of Tanaka & Masunaga (2010) with a small density term, which
@@ -336,6 +340,8 @@ SCHEMES: dict[str, dict[str, Any]] = {
         "csf_form": "stress",
         "c_smooth": 1.0,
         "fragment_cohesion": 0.0,
+        "csf_depth_correction": False,
+        "csf_pressure_tension": False,
     },
     # surface-tension-dominated liquid (drops, the jets' sheet and droplets): the capillary stress
     # (Lafaurie et al. 1994) needs no cohesive bulk pressure, so the drop is a liquid, not the
@@ -348,7 +354,11 @@ SCHEMES: dict[str, dict[str, Any]] = {
     # (measured); the corrected gradient, which breaks the sym gradient's antisymmetry, heats the
     # drop (measured). The stress needs a band of valid normals, so fragments thinner than it get
     # Kondo's pair force instead (fragment_cohesion): without it the jets' ligaments coast apart
-    # into single particles
+    # into single particles. Two flat-band corrections make the band's tension sigma at the
+    # liquid's surface: the band lies 0.77 l0 (2D) inside it, so its tension is moved out by
+    # 1 - delta kappa (csf_depth_correction: else the 2D drop at R/l0 = 10 holds 1.054 sigma/R),
+    # and the band's pressure has a negative tension of its own, 7% of the stress's in 2D, 11% in
+    # 3D, which B makes up (csf_pressure_tension: else the finer drops hold 0.95-0.97 sigma/R)
     "capillary": {
         "ppe_source": "mixed",
         "source_gamma": 0.1,
@@ -360,6 +370,8 @@ SCHEMES: dict[str, dict[str, Any]] = {
         "csf_form": "stress",
         "c_smooth": 1.0,
         "fragment_cohesion": 0.2,
+        "csf_depth_correction": True,
+        "csf_pressure_tension": True,
     },
 }
 

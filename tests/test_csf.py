@@ -246,3 +246,26 @@ def test_depth_correction_scales_the_drop_force_by_the_band_depth(backend, dim, 
         a = backend.to_host(st.acceleration(StageContext.at_rest(backend, x, st.re * 1.05, l0)))
         inward.append(-(a * x / np.maximum(rr, l0)[:, None]).sum())
     assert inward[1] / inward[0] == pytest.approx(1.0 - band_depth(dim, 3.1, 0.15) / R_l0, abs=0.015)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_pressure_tension_raises_the_band_by_the_pressures_own_deficit(backend, dim):
+    """csf_pressure_tension raises the stress's force on a lattice drop by 1/(1 + c), c the
+    pressure's band tension per the stress's (-0.072 in 2D, -0.113 in 3D): the drops' scheme has
+    it, the still-water one and an explicit false do not."""
+    from mpscupy.physics.csf import PRESSURE_BAND_TENSION
+
+    R, l0 = 1e-3, 1e-4
+    case = make_case("droplet", dim=dim, R=R, l0=l0)
+    assert case.params["scheme"] == "capillary" and case.params["csf_pressure_tension"] is True
+    x = case.build().position
+    rr = np.linalg.norm(x, axis=1)
+    inward = []
+    for on in (False, True):
+        st = ContinuumSurfaceForce({**case.params, "csf_pressure_tension": on})
+        a = backend.to_host(st.acceleration(StageContext.at_rest(backend, x, st.re * 1.05, l0)))
+        inward.append(-(a * x / np.maximum(rr, l0)[:, None]).sum())
+    assert inward[0] > 0
+    assert inward[1] / inward[0] == pytest.approx(1.0 / (1.0 + PRESSURE_BAND_TENSION[dim]), rel=1e-9)
+    validated = make_case("droplet", dim=dim, R=R, l0=l0, scheme="validated").params
+    assert validated["csf_pressure_tension"] is False and validated["csf_depth_correction"] is False

@@ -184,6 +184,15 @@ def band_depth(dim: int, re: float, threshold: float) -> float:
     return (float((along * mid_t).sum()) - float((across * mid_n).sum())) / tension
 
 
+#: c of ``csf_pressure_tension`` by dimension: the tension of the sym pressure force's own pair
+#: stress in the surface band (``validation.droplet.pressure_anisotropy``), per the surface
+#: stress's tension, in resting drops with the capillary scheme (numpy, 2026-12-24; `python
+#: scripts/validation/droplet.py --dim D --resolution R --only circle`, pressure_tension_ratio over
+#: tension_ratio): 2D -0.070, -0.081, -0.066 at R/l0 = 10, 20, 40; 3D -0.113 at R/l0 = 10. The
+#: pairs that would cross the surface are missing, more of them across it than along it, so the
+#: band's pressure, which holds the stress's normal part, pulls along the surface less than it
+#: pushes across: a negative tension the continuum's isotropic pressure does not have
+PRESSURE_BAND_TENSION = {2: -0.072, 3: -0.113}
 #: the bound on the depth correction's |delta kappa / (d - 1)|: where the band is rough the
 #: estimated kappa l0 reaches order 1 (a jittered flat surface reads convex), and the tension
 #: must stay a tension; the corrections a drop asks for are 0.077 (2D) and 0.065 (3D) at R/l0 = 10
@@ -202,6 +211,9 @@ class ContinuumSurfaceForce(SurfaceForce):
         self.form = str(params["csf_form"])
         self.D = divergence_normalisation(self.dim, self.re / l0) / l0**2
         self.B = tension_normalisation(self.dim, self.re / l0, self.threshold * l0)
+        if params.get("csf_pressure_tension", False):
+            # the band's tension is the stress's plus the pressure's own (negative) one
+            self.B /= 1.0 + PRESSURE_BAND_TENSION[self.dim]
         #: the band's depth below the liquid's surface (``csf_depth_correction``; 0: off)
         self.delta = (
             band_depth(self.dim, self.re / l0, self.threshold * l0) * l0

@@ -65,8 +65,19 @@ PARAMS = (
         "csf stress: scale each particle's tension by 1 - delta kappa/(d - 1), delta the band's depth "
         "below the liquid's equimolar surface on a flat lattice (0.77 l0 in 2D, 0.65 l0 in 3D at "
         "re_st = 3.1): the band lies inside the liquid, and uncorrected it asks for sigma/(R - delta) "
-        "and rings too fast (passes the drops at R/l0 = 10, lowers the finer ones' pressure below "
-        "Laplace's: docs/results/validation_schemes.md, 'The band's depth')",
+        "and rings too fast (scheme=capillary, with csf_pressure_tension, which makes up the "
+        "pressure deficit it leaves at finer resolutions: docs/results/validation_schemes.md, 'The "
+        "band's depth')",
+    ),
+    Param(
+        "csf_pressure_tension",
+        False,
+        bool,
+        "csf stress with the sym gradient: raise the stress's normalisation B by 1/(1 + c), c the "
+        "tension of the pressure's own pair stress in the surface band per the band's tension "
+        "(measured on resting drops: -0.072 in 2D, -0.113 in 3D), so that the whole band, the surface "
+        "stress and the pressure that holds it, carries sigma (docs/results/validation_schemes.md, "
+        "'The pressure's own tension')",
     ),
     Param(
         "csf_threshold",
