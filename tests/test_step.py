@@ -233,6 +233,7 @@ def test_state_to_host_returns_copies(backend):
 
 
 MIXED_GC = {"ppe_source": "mixed", "gradient_correction": True}
+BAND_UNCORRECTED = {"csf_depth_correction": False, "csf_pressure_tension": False}
 
 #: (scene, parameters, sum of p, sum of |u|, last solve's iterations, surface particles) after
 #: 5 steps on numpy, computed by the step as it stood before its stages were split out
@@ -243,12 +244,16 @@ PINNED = [
      0.6971643036746442, 38, 19),
     ("droplet", {"dim": 2, "R": 0.0005, "l0": 0.0001, "scheme": "paper", "pressure_gradient": "sym",
                  "free_surface_pressure": "ghost"}, 76580.14403760548, 4.2004608248289355, 9, 32),
-    # the capillary scheme with eq. 8's density source, as it was when pinned
+    # the capillary scheme with eq. 8's density source, as it was when pinned (before its band's
+    # corrections)
     ("droplet", {"dim": 2, "R": 0.0005, "l0": 0.0001, "scheme": "capillary", "ppe_source": "density",
-                 "source_gamma": 0.01}, 15310.430992694583, 1.3467143119333491, 9, 32),
-    # the capillary scheme as it is, pinned when its source became the mixed one (gamma = 0.1)
-    ("droplet", {"dim": 2, "R": 0.0005, "l0": 0.0001, "scheme": "capillary"},
+                 "source_gamma": 0.01, **BAND_UNCORRECTED}, 15310.430992694583, 1.3467143119333491, 9, 32),
+    # the capillary scheme pinned when its source became the mixed one (gamma = 0.1)
+    ("droplet", {"dim": 2, "R": 0.0005, "l0": 0.0001, "scheme": "capillary", **BAND_UNCORRECTED},
      26587.406786905773, 1.4367480933860572, 9, 32),
+    # the capillary scheme as it is, pinned when its band's tension was corrected
+    ("droplet", {"dim": 2, "R": 0.0005, "l0": 0.0001, "scheme": "capillary"},
+     22230.07760939678, 1.1830855829220015, 9, 32),
     # the validated scheme with the density term's weight it had when pinned
     ("dam-break", {"dim": 2, "l0": 0.146 / 10, "scheme": "validated", "source_gamma": 0.01},
      52681.22654560431, 11.778481137947123, 17, 29),

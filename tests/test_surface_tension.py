@@ -256,7 +256,11 @@ def test_droplet_validation_stress_balance_of_the_csf_disk():
     (measured); a wrong factor of the virial (1/2) or of the curvature (d - 1) would show."""
     from mpscupy.validation import droplet as mod
 
-    case = make_case("droplet", dim=2, R=1e-3, l0=1e-4, surface_tension_model="csf", csf_form="stress")
+    # the stress's own normalisation (the scheme's corrections of the band's tension off)
+    case = make_case(
+        "droplet", dim=2, R=1e-3, l0=1e-4, surface_tension_model="csf", csf_form="stress",
+        csf_depth_correction=False, csf_pressure_tension=False,
+    )  # fmt: skip
     p = case.params
     gamma, p_mech = mod.csf_stress_balance(case.build().position, p)
     assert gamma / p["sigma"] == pytest.approx(0.940, abs=0.005)
