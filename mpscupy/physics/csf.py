@@ -186,12 +186,13 @@ def band_depth(dim: int, re: float, threshold: float) -> float:
 
 #: c of ``csf_pressure_tension`` by dimension: the tension of the sym pressure force's own pair
 #: stress in the surface band (``validation.droplet.pressure_anisotropy``), per the surface
-#: stress's tension, in resting drops with the capillary scheme (numpy, 2026-12-24; `python
-#: scripts/validation/droplet.py --dim D --resolution R --only circle`, pressure_tension_ratio over
+#: stress's tension, in resting drops with the capillary scheme before this correction (numpy,
+#: 2026-12-24; `python scripts/validation/droplet.py --dim D --resolution R --only circle --set
+#: csf_depth_correction=false --set csf_pressure_tension=false`, pressure_tension_ratio over
 #: tension_ratio): 2D -0.070, -0.081, -0.066 at R/l0 = 10, 20, 40; 3D -0.113 at R/l0 = 10. The
 #: pairs that would cross the surface are missing, more of them across it than along it, so the
-#: band's pressure, which holds the stress's normal part, pulls along the surface less than it
-#: pushes across: a negative tension the continuum's isotropic pressure does not have
+#: band's pressure, which holds the stress's normal part, pushes along the surface harder than
+#: across it: a negative tension the continuum's isotropic pressure does not have
 PRESSURE_BAND_TENSION = {2: -0.072, 3: -0.113}
 #: the bound on the depth correction's |delta kappa / (d - 1)|: where the band is rough the
 #: estimated kappa l0 reaches order 1 (a jittered flat surface reads convex), and the tension
