@@ -26,7 +26,11 @@ BK = get_backend("numpy")
 def pair_forces(x: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(i, j, F): the stress pairs' force on i from j per unit volume of i, sigma = rho = 1
     (``ContinuumSurfaceForce.stress_pairs``, the terms the stage sums)."""
-    p = make_case("droplet", dim=dim, R=1e-3, l0=L0, surface_tension_model="csf", csf_form="stress").params
+    # the stress's own normalisation B, without the capillary scheme's corrections of the band
+    p = make_case(
+        "droplet", dim=dim, R=1e-3, l0=L0, surface_tension_model="csf", csf_form="stress",
+        csf_depth_correction=False, csf_pressure_tension=False,
+    ).params  # fmt: skip
     st = ContinuumSurfaceForce({**p, "sigma": 1.0, "rho": 1.0})
     ctx = StageContext.at_rest(BK, x, st.re, L0)
     pair, coef = st.stress_pairs(ctx)

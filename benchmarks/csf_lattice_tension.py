@@ -64,7 +64,12 @@ def main() -> None:
     print(head)
     for res in args.resolution:
         for re_st in args.re_st:
-            case = make_case("droplet", dim=args.dim, R=R, l0=R / res, re_st=re_st, scheme="capillary")
+            # the surface stress with its own normalisation (the scheme's corrections of the
+            # band's tension off), as the lattice constants B and delta are defined
+            case = make_case(
+                "droplet", dim=args.dim, R=R, l0=R / res, re_st=re_st, scheme="capillary",
+                csf_depth_correction=False, csf_pressure_tension=False,
+            )  # fmt: skip
             p = case.params
             x = case.build().position
             gamma, p_mech = csf_stress_balance(x, p)
