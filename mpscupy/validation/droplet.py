@@ -312,10 +312,13 @@ def shell_sums(rad: np.ndarray, values: np.ndarray, edges: np.ndarray) -> tuple[
     return np.bincount(k, values, minlength=n), np.bincount(k, minlength=n).astype(float)
 
 
-def radial_anisotropy(x: np.ndarray, S: np.ndarray) -> np.ndarray:
-    """S_tt - S_rr of each particle's stress S (n x d x d), the surface taken normal to the radius
-    from the drop's centre (S_tt averaged over the d - 1 directions along it)."""
+def pair_anisotropy(x: np.ndarray, i: np.ndarray, force: np.ndarray, dx: np.ndarray) -> np.ndarray:
+    """S_tt - S_rr of each particle's pair virial S_i = 1/2 sum_k force_k dx_k (the pairs k of i,
+    force_k the force per volume on i from j, dx_k = x_j - x_i) [Pa], the surface taken normal to
+    the radius from the drop's centre (S_tt averaged over the d - 1 directions along it)."""
     d = x.shape[1]
+    S = np.zeros((len(x), d, d))
+    np.add.at(S, i, 0.5 * force[:, :, None] * dx[:, None, :])
     rv = x - x.mean(axis=0)
     nr = rv / np.maximum(np.linalg.norm(rv, axis=1), 1e-30)[:, None]
     srr = np.einsum("ni,nij,nj->n", nr, S, nr)
@@ -325,18 +328,15 @@ def radial_anisotropy(x: np.ndarray, S: np.ndarray) -> np.ndarray:
 def csf_anisotropy(x: np.ndarray, p: dict) -> np.ndarray:
     """S_tt - S_rr of every particle of a drop held by the stress CSF (``csf_form=stress``) [Pa]:
     the virial stress of its pairs, S_i = 1/2 sum_j rho a_ij (x_j - x_i), along the surface less
-    across it (``radial_anisotropy``). Its integral through the band is the tension."""
+    across it (``pair_anisotropy``). Its integral through the band is the tension."""
     from mpscupy.physics.base import StageContext
     from mpscupy.physics.csf import ContinuumSurfaceForce
 
     bk = get_backend("numpy")
-    d = p["dim"]
     st = ContinuumSurfaceForce(p)
     ctx = StageContext.at_rest(bk, x, st.re, p["l0"])
     pair, coef = st.stress_pairs(ctx)
-    S = np.zeros((len(x), d, d))
-    np.add.at(S, ctx.i, 0.5 * p["rho"] * coef * pair[:, :, None] * ctx.dx[:, None, :])
-    return radial_anisotropy(x, S)
+    return pair_anisotropy(x, ctx.i, p["rho"] * coef * pair, ctx.dx)
 
 
 def pressure_anisotropy(x: np.ndarray, pressure: np.ndarray, p: dict, n0: float) -> np.ndarray:
@@ -351,10 +351,8 @@ def pressure_anisotropy(x: np.ndarray, pressure: np.ndarray, p: dict, n0: float)
     re = p["re_n"] * l0
     pr = find_pairs(x, re)
     dx = x[pr.j] - x[pr.i]
-    c = -0.5 * (d / n0) * (pressure[pr.i] + pressure[pr.j]) * weight(pr.r, re, l0) / pr.r**2
-    S = np.zeros((len(x), d, d))
-    np.add.at(S, pr.i, c[:, None, None] * dx[:, :, None] * dx[:, None, :])
-    return radial_anisotropy(x, S)
+    c = -(d / n0) * (pressure[pr.i] + pressure[pr.j]) * weight(pr.r, re, l0) / pr.r**2
+    return pair_anisotropy(x, pr.i, c[:, None] * dx, dx)
 
 
 def stress_balance(x: np.ndarray, aniso: np.ndarray, p: dict, inner: float = 0.0) -> tuple[float, float]:
