@@ -212,7 +212,7 @@ class ContinuumSurfaceForce(SurfaceForce):
         self.form = str(params["csf_form"])
         self.D = divergence_normalisation(self.dim, self.re / l0) / l0**2
         self.B = tension_normalisation(self.dim, self.re / l0, self.threshold * l0)
-        if params.get("csf_pressure_tension", False):
+        if params["csf_pressure_tension"]:
             # the band's tension is the stress's plus the pressure's own (negative) one
             self.B /= 1.0 + PRESSURE_BAND_TENSION[self.dim]
         #: the band's depth below the liquid's surface (``csf_depth_correction``; 0: off)
