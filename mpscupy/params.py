@@ -370,11 +370,11 @@ SCHEMES: dict[str, dict[str, Any]] = {
     # into single particles. Two flat-band corrections make the band's tension sigma at the
     # liquid's surface: the band lies 0.77 l0 (2D) inside it, so its tension is moved out by
     # 1 - delta kappa (csf_depth_correction: else the 2D drop at R/l0 = 10 holds 1.054 sigma/R),
-    # and the band's pressure has a negative tension of its own, 7% of the stress's in 2D, 11% in
+    # and the band's pressure has a negative tension of its own, 7% of the stress's in 2D, 10% in
     # 3D, which B makes up (csf_pressure_tension: else the finer drops hold 0.95-0.97 sigma/R).
-    # surface_centroid=0.13 (the NPCD test) holds the 2D square at R/l0 = 40, which flies apart
-    # without it, but raises the 3D drop's pressure at R/l0 = 10 to 1.065 sigma/R: the band's
-    # constants above were measured with the flags of n* alone, so it is not on by default
+    # The free surface takes the NPCD test (surface_centroid = 0.13 l0): by n* alone, disorder
+    # flags interior particles as surface, the ghost condition gives them no density term, they
+    # thin further and the flags spread, until the 2D square at R/l0 = 40 flies apart
     "capillary": {
         "ppe_source": "mixed",
         "source_gamma": 0.1,
@@ -388,7 +388,7 @@ SCHEMES: dict[str, dict[str, Any]] = {
         "fragment_cohesion": 0.2,
         "csf_depth_correction": True,
         "csf_pressure_tension": True,
-        "surface_centroid": 0.0,
+        "surface_centroid": 0.13,
     },
 }
 

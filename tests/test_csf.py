@@ -251,7 +251,7 @@ def test_depth_correction_scales_the_drop_force_by_the_band_depth(backend, dim, 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_pressure_tension_raises_the_band_by_the_pressures_own_deficit(backend, dim):
     """csf_pressure_tension raises the stress's force on a lattice drop by 1/(1 + c), c the
-    pressure's band tension per the stress's (-0.072 in 2D, -0.113 in 3D): the drops' scheme has
+    pressure's band tension per the stress's (-0.072 in 2D, -0.105 in 3D): the drops' scheme has
     it, the still-water one and an explicit false do not."""
     from mpscupy.physics.csf import PRESSURE_BAND_TENSION
 

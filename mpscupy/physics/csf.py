@@ -189,11 +189,13 @@ def band_depth(dim: int, re: float, threshold: float) -> float:
 #: stress's tension, in resting drops with the capillary scheme before this correction (numpy,
 #: 2026-12-24; `python scripts/validation/droplet.py --dim D --resolution R --only circle --set
 #: csf_depth_correction=false --set csf_pressure_tension=false`, pressure_tension_ratio over
-#: tension_ratio): 2D -0.070, -0.081, -0.066 at R/l0 = 10, 20, 40; 3D -0.113 at R/l0 = 10. The
-#: pairs that would cross the surface are missing, more of them across it than along it, so the
-#: band's pressure, which holds the stress's normal part, pushes along the surface harder than
-#: across it: a negative tension the continuum's isotropic pressure does not have
-PRESSURE_BAND_TENSION = {2: -0.072, 3: -0.113}
+#: tension_ratio), with the NPCD test: 2D -0.071, -0.075, -0.074 at R/l0 = 10, 20, 40, 3D -0.105
+#: at R/l0 = 10. By n* alone they were 2D -0.070, -0.081, -0.066 and 3D -0.113, the 3D flags
+#: reaching a third layer; the 2D constant is kept at those runs' mean, 0.1% of B from -0.073.
+#: The pairs that would cross the surface are missing, more of them across it than along it, so
+#: the band's pressure, which holds the stress's normal part, pushes along the surface harder
+#: than across it: a negative tension the continuum's isotropic pressure does not have
+PRESSURE_BAND_TENSION = {2: -0.072, 3: -0.105}
 #: the bound on the depth correction's |delta kappa / (d - 1)|: where the band is rough the
 #: estimated kappa l0 reaches order 1 (a jittered flat surface reads convex), and the tension
 #: must stay a tension; the corrections a drop asks for are 0.077 (2D) and 0.065 (3D) at R/l0 = 10
