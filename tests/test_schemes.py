@@ -178,6 +178,25 @@ def test_drop_default_scheme_holds_laplace_and_rayleigh_the_papers_does_not():
     assert paper["laplace"]["ppe_ratio"] > 3.0
 
 
+def test_drop_scheme_does_not_take_a_jittered_interior_for_free_surface(backend):
+    """The drops' scheme flags the free surface with the NPCD test: a 2D drop at R/l0 = 20 whose
+    particles are moved by 0.1 l0 has its first step's surface as the lattice's, within 10%
+    (measured 156 against 152), where by n* alone a third of the disorder's deep particles fall
+    below beta n0 and the flags more than double (measured 395)."""
+    from mpscupy.simulation import Simulation
+    from mpscupy.validation.ensemble import jittered_start
+
+    def surface(jitter: float, **options) -> int:
+        case = make_case("droplet", dim=2, R=1e-3, l0=5e-5, shape="circle", **options)
+        start = jittered_start(case, backend, jitter, seed=0)
+        return Simulation(case, backend=backend, state=start, timing=False).step().n_surface
+
+    lattice = surface(0.0)
+    assert lattice == surface(0.0, surface_centroid=0)
+    assert abs(surface(0.1) - lattice) < 0.1 * lattice
+    assert surface(0.1, surface_centroid=0) > 2 * lattice
+
+
 @pytest.mark.parametrize(
     "values,scheme", [({}, "validated"), ({"scheme": "paper", "ppe_source": "mixed"}, "paper")]
 )
